@@ -43,6 +43,7 @@ __all__ = [
     "REST_HOLD",
     "SETTLE_SPEED",
     "STATUSES",
+    "STILL_DRIFT",
     "STOP_REASONS",
     "RestWatch",
     "at_rest",
@@ -61,6 +62,12 @@ __all__ = [
 
 SETTLE_SPEED = 0.05  # [m/s] horizontal COM speed under which the COM counts as at rest
 REST_HOLD = 0.5  # [s] the rest condition must hold this long, continuously, to be at rest
+#: [m] before the push the robot must be still, not only at rest: over the REST_HOLD window the
+#: COM projection may move at most this far (a mean drift of a fifth of SETTLE_SPEED). A COM
+#: still drifting toward where its controller holds it (a keyframe that does not centre the
+#: COM) below SETTLE_SPEED would be pushed mid-drift (seen on a Menagerie H1: 2.4 cm from its
+#: heel edge); a small oscillation about a fixed point is still.
+STILL_DRIFT = 0.2 * SETTLE_SPEED * REST_HOLD
 MEASURE_DELAY = 0.02  # [s] after the push end: when dv is measured and no-step predictions taken
 
 RECOVERED = "recovered"

@@ -683,13 +683,13 @@ def _end_check(
     return "", "", ""
 
 
-def _rest_now(state: CentroidalState | None) -> bool:
-    """The rest condition on one tick's state (no state: not at rest)."""
+def _rest_now(state: CentroidalState | None, v_tol: float = scoring.SETTLE_SPEED) -> bool:
+    """The rest condition on one tick's state (no state: not at rest), speed below ``v_tol``."""
     if state is None:
         return False
     v = state.com_vel
     speed = math.hypot(float(v[0]), float(v[1]))
-    return scoring.at_rest(speed, float(state.hull.signed_distance(state.com)))
+    return scoring.at_rest(speed, float(state.hull.signed_distance(state.com)), v_tol)
 
 
 def _control_tick(
@@ -708,10 +708,11 @@ def _control_tick(
 
 
 def _settle(sim: _Sim, ctrl: Controller) -> float:
-    """Stand under the controller from the keyframe until at rest; return the time taken [s].
+    """Stand under the controller from the keyframe until still; return the time taken [s].
 
-    The rest rule of the trial (:func:`bench.scoring.at_rest` held :data:`scoring.REST_HOLD`),
-    at most ``settle_max`` [s]; 0 when ``settle_max`` is 0 (no settling).
+    The rest rule of the trial (:func:`bench.scoring.at_rest` held :data:`scoring.REST_HOLD`)
+    with the COM moving at most :data:`scoring.STILL_DRIFT` over the hold, at most
+    ``settle_max`` [s]; 0 when ``settle_max`` is 0 (no settling).
 
     Raises:
         SettleError: not at rest within ``settle_max``, or a fall or divergence meanwhile.
@@ -722,6 +723,7 @@ def _settle(sim: _Sim, ctrl: Controller) -> float:
     m, d, sub, dt = sim.m, sim.d, sim.substeps, sim.dt
     watch = scoring.RestWatch(scoring.REST_HOLD)
     state: CentroidalState | None = None
+    g0 = (0.0, 0.0)  # the COM where the current run of the rest condition started [m]
     n = round(cap / dt)
     for k in range(n):
         if k % sub:
@@ -737,16 +739,25 @@ def _settle(sim: _Sim, ctrl: Controller) -> float:
             raise SettleError(f"fell while settling from the keyframe ({rule}) at t={t:.3f} s", t)
         if status:
             raise SettleError(f"diverged while settling from the keyframe: {message}", t)
-        if watch.update(t, _rest_now(state)):
-            return round((k + 1) * dt, 12)
+        fired = watch.update(t, _rest_now(state))
+        if state is None or math.isnan(watch.since):
+            continue
+        gx, gy = float(state.com[0]), float(state.com[1])
+        if watch.since == t:  # a run of the rest condition starts: the COM there
+            g0 = (gx, gy)
+        if fired:
+            if math.hypot(gx - g0[0], gy - g0[1]) <= scoring.STILL_DRIFT:
+                return round((k + 1) * dt, 12)
+            watch.since, g0 = t, (gx, gy)  # at rest but drifting: the hold starts again
     if state is None:
         why = "no centroidal state could be extracted"
     else:
         v = state.com_vel
         why = (
             f"COM speed {math.hypot(float(v[0]), float(v[1])):.3f} m/s (rest: < "
-            f"{scoring.SETTLE_SPEED:g}), COM {state.hull.signed_distance(state.com):+.3f} m "
-            "inside the support polygon (rest: > 0)"
+            f"{scoring.SETTLE_SPEED:g}, moving at most {scoring.STILL_DRIFT:g} m over the hold), "
+            f"COM {state.hull.signed_distance(state.com):+.3f} m inside the support polygon "
+            "(rest: > 0)"
         )
     raise SettleError(
         f"not at rest {scoring.REST_HOLD:g} s within settle_max {cap:g} s from the keyframe "

@@ -146,6 +146,12 @@ class ControllerConfig:
         com_drop: COM height lowered during a swing [m] (0: lowering the COM at lift-off
             made forced side-steps on atlas fall that recovered without it).
         double_support_time: Least double-support time after a touchdown before a new step [s].
+        step_veto: In double support a triggered step is taken only when the LIPM says it
+            leaves the robot closer to capturable than standing (``StepPlanner.step_helps``);
+            the estimators' calls are recorded either way.
+        step_veto_margin: The veto applies while the ICP is at most this far outside the
+            support polygon [foot lengths]; 0.15 is the ICP excess beyond the ankle bound that
+            the hip strategy held without a step on atlas (0.50 vs 0.38 m/s forward).
         max_steps: Largest number of steps in one trial.
         touchdown_min_phase: Swing phase (0..1) from which a foot-floor contact counts as
             touchdown (earlier only within half a foot length of the target).
@@ -223,6 +229,8 @@ class ControllerConfig:
     capture_cop_reach: float = 0.0
     com_drop: float = 0.0
     double_support_time: float = 0.1
+    step_veto: bool = True
+    step_veto_margin: float = 0.15
     max_steps: int = 6
     touchdown_min_phase: float = 0.8
     forced_foot: str = ""

@@ -86,6 +86,7 @@ class StepPlanner:
         self.t_req0: float | None = None
         self.t_touchdown = -math.inf
         self.support = ConvexPolygon.from_points([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        self.vetoed = 0
 
     def reset(
         self, stance: tuple[bool, bool], ground_z: float, sole_ground: float, com_height: float,
@@ -111,6 +112,7 @@ class StepPlanner:
         self.t_req0 = None
         self.t_touchdown = -math.inf
         self.live_target[:] = 0.0
+        self.vetoed = 0
 
     # ------------------------------------------------------------------------------------
     def update(
@@ -150,15 +152,13 @@ class StepPlanner:
         self, t: float, i: int, target: np.ndarray, preds: dict[str, np.ndarray], reason: str
     ) -> None:
         """Lift foot ``i`` toward ``target`` (2,): swing time from the distance, the event."""
-        cfg, q = self.cfg, self.q
+        q = self.q
         self.swing_foot = i
         self.stance = (i != 0, i != 1)
         self.step_started = True
         self.live_target[:2] = target
         self.live_target[2] = self.ground_z
-        dist = float(np.hypot(*(target - q.sole_pos[i, :2])))
-        a = cfg.swing_time_min_ratio
-        self.swing.T_nominal = self.T_nom * (a + (1.0 - a) * min(dist / self.max_step, 1.0))
+        self.swing.T_nominal = self.swing_duration(i, target)
         self.swing.start(t, q.sole_pos[i], q.v_foot[i, :3], self.sole_ground, self.live_target)
         self.steps.append(StepEvent(
             foot=FOOT_NAMES[i], t_trigger=t, target_at_trigger=self.live_target.copy(),
@@ -183,11 +183,12 @@ class StepPlanner:
         held = bp.step_required and t_req >= cfg.trigger_hold - 1e-12
         if not (held or outside):
             return ""
-        if self.stance[0] and self.stance[1]:
-            i = self._choose_foot(bp, state)
-        else:
-            i = 1 if self.stance[0] else 0
+        double = self.stance[0] and self.stance[1]
+        i = self._choose_foot(bp, state) if double else (1 if self.stance[0] else 0)
         target = self._target(bp, state, i, self.T_nom)
+        if double and cfg.step_veto and not self.step_helps(state, i, target):
+            self.vetoed += 1
+            return ""
         preds = {n: b.point.copy() for n, b in points.items()}
         self._lift(t, i, target, preds, "hold" if held else "margin")
         return "liftoff"
@@ -249,6 +250,45 @@ class StepPlanner:
             if np.all(np.isfinite(u)) and n > 1e-6:
                 return u / n
         return np.array([1.0, 0.0])
+
+    def swing_duration(self, i: int, target: np.ndarray) -> float:
+        """Planned swing time of foot ``i`` to ``target`` (2,) [s]: shorter for short steps."""
+        dist = float(np.hypot(*(np.asarray(target, float) - self.q.sole_pos[i, :2])))
+        a = self.cfg.swing_time_min_ratio
+        return self.T_nom * (a + (1.0 - a) * min(dist / self.max_step, 1.0))
+
+    def step_helps(self, state: CentroidalState, i: int, target: np.ndarray) -> bool:
+        """In double support: does stepping foot ``i`` to ``target`` beat standing (LIPM)?
+
+        Standing: the COP holds the ICP ``xi`` inside the support polygon; outside it, at the
+        edge closest to ``xi``, the ICP runs away as ``d e^{omega T}`` (``d`` its distance
+        outside). Stepping: the COP stays on the other foot, at its point ``p`` of the planner's
+        capture model (``capture_cop_reach``), for the swing time ``T``; the ICP reaches
+        ``xi_td = p + (xi - p) e^{omega T}`` and is caught when it lies within the new foot's
+        half width of ``target``. While standing nearly captures (the ICP inside the support
+        or at most ``step_veto_margin`` foot lengths outside it, what the ankle and hip
+        strategies hold), a step that leaves a larger residual than standing is not taken
+        (e.g. lifting the rear foot while the ICP lies behind the front foot's heel, or a
+        point the ICP cannot reach in one swing). Further out any step is allowed: one step
+        from the inner foot is no better than standing, but it is what makes the next, outer
+        step possible (N-step capturability).
+        """
+        q = self.q
+        xi = capture.icp(state.com[:2], state.com_vel[:2], self.omega)
+        grow = math.exp(self.omega * self.swing_duration(i, target))
+        res_stand = max(-self.support.signed_distance(xi), 0.0) * grow
+        j = 1 - i
+        foot = ConvexPolygon.from_points(q.corner_pos[j][:, :2])
+        s_j = q.sole_pos[j, :2]
+        if foot.contains(xi):
+            p = xi
+        else:
+            p = s_j + self.cfg.capture_cop_reach * (foot.closest_boundary_point(xi) - s_j)
+        xi_td = p + (xi - p) * grow
+        r_new = 0.5 * min(self.foot_length, self.foot_width)
+        res_step = max(float(np.hypot(*(xi_td - np.asarray(target, float)))) - r_new, 0.0)
+        near = -self.support.signed_distance(xi) <= self.cfg.step_veto_margin * self.foot_length
+        return res_step <= res_stand or not near
 
     def _choose_foot(self, bp: BalancePoint, state: CentroidalState) -> int:
         """Swing foot in double support: the one that leaves the LIPM most capturable.

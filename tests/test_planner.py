@@ -88,3 +88,41 @@ def test_a_forced_step_lands_within_2_cm_of_its_target() -> None:
     assert np.hypot(*(res.steps[0].landed[:2] - target)) < 0.02
     for e in base.steps:  # an estimator-driven step lands on its live target too
         assert e.landing_error < 0.02
+
+
+def _trigger(planner, st: CentroidalState, point, veto: bool) -> str:
+    """Two ticks of the trigger (held past trigger_hold) with a driving point calling a step."""
+    from dataclasses import replace
+
+    from estimators.geometry import ConvexPolygon
+
+    cfg0 = planner.cfg
+    planner.cfg = replace(cfg0, step_veto=veto)
+    try:
+        q = planner.q
+        planner.support = ConvexPolygon.from_points(q.corner_pos.reshape(-1, 3)[:, :2])
+        planner.stance, planner.swing_foot, planner.steps = (True, True), None, []
+        planner.t_req0, planner.t_touchdown = None, -math.inf
+        bp = BalancePoint(np.asarray(point, float), True, {"valid": True})
+        out = ""
+        for k in range(3):
+            out = planner._trigger_tick(1.0 + k * cfg0.trigger_hold, bp, st, {"sfpe": bp}) or out
+        return out
+    finally:
+        planner.cfg = cfg0
+        planner.swing_foot, planner.stance, planner.steps = None, (True, True), []
+
+
+def test_no_step_while_standing_captures_and_the_step_would_not(planner) -> None:
+    # the ICP well inside the double support, the driving point 1 m ahead: the LIPM says the
+    # ICP cannot reach that point in one swing, and standing holds it: no lift-off
+    q = planner.q
+    centre = q.sole_pos[:, :2].mean(axis=0)
+    st = _state(centre, [0.05, 0.0], h=planner.h)
+    far = [centre[0] + 1.0, centre[1], 0.0]
+    assert _trigger(planner, st, far, veto=True) == ""
+    assert _trigger(planner, st, far, veto=False) == "liftoff"  # the veto is what held it
+    # the ICP far outside the support (2 foot lengths ahead): standing cannot hold, step
+    v = 2.0 * planner.foot_length * planner.omega + 0.2
+    fast = _state(centre, [v, 0.0], h=planner.h)
+    assert _trigger(planner, fast, far, veto=True) == "liftoff"
