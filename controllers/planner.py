@@ -41,7 +41,7 @@ from estimators.geometry import ConvexPolygon
 
 from . import capture
 from .config import ControllerConfig
-from .stepping import StepEvent, SwingTrajectory, clip_target, yaw_of
+from .stepping import StepEvent, SwingTrajectory, clip_target, closest_reachable, yaw_of
 
 __all__ = ["StepPlanner"]
 
@@ -313,8 +313,8 @@ class StepPlanner:
             s_j = q.sole_pos[j, :2]
             p = xi if foot.contains(xi) else s_j + cfg.capture_cop_reach * (edge - s_j)
             xi_td = p + (xi - p) * grow
-            land = clip_target(xi_td, q.sole_pos[j, :2], yaw_of(q.foot_rot[j]),
-                               +1 if i == 0 else -1, self.max_step, self.spacing)  # fmt: skip
+            land = closest_reachable(xi_td, q.sole_pos[j, :2], yaw_of(q.foot_rot[j]),
+                                     +1 if i == 0 else -1, self.max_step, self.spacing)  # fmt: skip
             res.append(max(float(np.hypot(*(xi_td - land))) - r_new, 0.0))
         if abs(res[0] - res[1]) > cfg.foot_choice_margin * self.foot_length:
             return 0 if res[0] < res[1] else 1

@@ -30,7 +30,7 @@ import numpy as np
 
 from .config import ControllerConfig
 
-__all__ = ["StepEvent", "SwingTrajectory", "clip_target", "quintic", "yaw_of"]
+__all__ = ["StepEvent", "SwingTrajectory", "clip_target", "closest_reachable", "quintic", "yaw_of"]
 
 
 def yaw_of(R: np.ndarray) -> float:
@@ -104,6 +104,36 @@ def clip_target(
         fy = math.copysign(min(abs(fy), max_step), fy)
         fy = max(fy, spacing) if side > 0 else min(fy, -spacing)
         fx = math.copysign(math.sqrt(max(max_step * max_step - fy * fy, 0.0)), fx)
+    return np.array([stance[0] + c * fx - s * fy, stance[1] + s * fx + c * fy])
+
+
+def closest_reachable(
+    desired: np.ndarray,
+    stance: np.ndarray,
+    stance_yaw: float,
+    side: int,
+    max_step: float,
+    spacing: float,
+) -> np.ndarray:
+    """The point of the landing set closest to ``desired`` (2,) [m].
+
+    The set is :func:`clip_target`'s: the disc of radius ``max_step`` about the stance sole
+    centre, on the swing foot's side of the line ``spacing`` from it (stance-foot frame).
+    :func:`clip_target` keeps the lateral component first (what the step targets use: it
+    measured better on atlas's backward diagonals); this is the Euclidean projection, for
+    asking how close a foot can get to a point (the foot choice).
+    """
+    c, s = math.cos(stance_yaw), math.sin(stance_yaw)
+    dx, dy = float(desired[0] - stance[0]), float(desired[1] - stance[1])
+    fx, fy = c * dx + s * dy, -s * dx + c * dy  # stance frame
+    spacing = min(spacing, 0.95 * max_step)
+    fy = max(fy, spacing) if side > 0 else min(fy, -spacing)
+    r = math.hypot(fx, fy)
+    if r > max_step:
+        fx, fy = fx * max_step / r, fy * max_step / r
+        if abs(fy) < spacing:  # the corner where the circle meets the spacing line
+            fy = math.copysign(spacing, side)
+            fx = math.copysign(math.sqrt(max(max_step * max_step - fy * fy, 0.0)), fx)
     return np.array([stance[0] + c * fx - s * fy, stance[1] + s * fx + c * fy])
 
 

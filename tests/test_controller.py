@@ -23,7 +23,7 @@ import models
 from bench.trial import Measurement
 from controllers import SOLVERS, BalanceController, ControllerConfig
 from controllers.qp import INF, QPData, QPSolver
-from controllers.stepping import clip_target, quintic
+from controllers.stepping import clip_target, closest_reachable, quintic
 from controllers.tasks import orientation_error
 from estimators.errors import ConfigError
 
@@ -206,6 +206,30 @@ def test_clip_target_reach_and_spacing() -> None:
             ok_local = R.T @ (desired - stance)
             if np.hypot(*ok_local) <= 0.6 and side * ok_local[1] >= 0.2:
                 np.testing.assert_allclose(t, desired, atol=1e-12)  # admissible: unchanged
+
+
+def test_closest_reachable_is_the_projection_onto_the_landing_set() -> None:
+    stance = np.array([0.2, 0.1])
+    yaw = 0.3
+    rng = np.random.default_rng(4)
+    R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    # the landing set sampled on a polar grid (1 mm radially, 0.1 deg): no admissible grid
+    # point is nearer to the desired point than the projection by more than the grid's ~1 mm
+    rr, aa = np.meshgrid(np.arange(0.0, 0.6001, 1e-3), np.radians(np.arange(0.0, 360.0, 0.1)))
+    disc = np.stack([(rr * np.cos(aa)).ravel(), (rr * np.sin(aa)).ravel()])
+    for _ in range(100):
+        desired = stance + rng.uniform(-1.5, 1.5, size=2)
+        for side in (+1, -1):
+            t = closest_reachable(desired, stance, yaw, side, 0.6, 0.2)
+            local = R.T @ (t - stance)
+            assert np.hypot(*local) <= 0.6 + 1e-9
+            assert side * local[1] >= 0.2 - 1e-9
+            grid = stance[:, None] + R @ disc[:, side * disc[1] >= 0.2]
+            err = np.hypot(*(t - desired))
+            assert np.all(np.hypot(*(grid - desired[:, None])) >= err - 1.1e-3)
+            # the step target (lateral first) is never nearer than the projection
+            c = clip_target(desired, stance, yaw, side, 0.6, 0.2)
+            assert np.hypot(*(c - desired)) >= err - 1e-12
 
 
 def test_orientation_error_is_the_axis_angle() -> None:
