@@ -48,7 +48,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import pickle
 import time
+from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,7 +64,7 @@ import pandas as pd
 import controllers
 import estimators
 import models
-from controllers import Command, Controller, ControllerFactory
+from controllers import Command, Controller, ControllerConfig, ControllerFactory
 from estimators import BalancePoint, CentroidalState
 from estimators.errors import ConfigError, ControllerError, PushbenchError
 from models.state import StateExtractor
@@ -79,6 +82,7 @@ __all__ = [
     "TrialResult",
     "check_controller",
     "resolve_controller",
+    "run_forced_trial",
     "run_trial",
     "settle_robot",
 ]
@@ -512,7 +516,9 @@ def run_trial(
         ctrl.reset(sim.d, cfg.stance)
         t_settle = _settle(sim, ctrl)
         _start_clock(sim)
-        return _run(cfg, index, record, sim, ctrl, t_settle, wall0)
+        out = _run(cfg, index, record, sim, ctrl, t_settle, wall0)
+        assert isinstance(out, TrialResult)  # never paused
+        return out
     except SettleError as exc:  # the push never came: the trial fails with the reason
         row = error_row(cfg, index, f"not settled: {exc}", time.perf_counter() - wall0,
                         stop_reason="not_settled", run=None if sim is None else sim.cfg)
@@ -522,6 +528,106 @@ def run_trial(
         msg = f"{type(exc).__name__}: {exc}"
         run = None if sim is None else sim.cfg
         return TrialResult(error_row(cfg, index, msg, time.perf_counter() - wall0, run=run))
+
+
+#: Paused preludes of forced-step trials, per process (most recent last): key -> branch.
+_BRANCHES: OrderedDict[str, _Branch] = OrderedDict()
+BRANCH_CACHE = 4  # preludes kept per process (a capture-region search runs one state at a time)
+
+
+def _prelude_key(cfg: TrialConfig) -> str:
+    """What the prelude of a forced-step trial depends on: all but the forced step's place."""
+    ctrl = dataclasses.replace(cfg.controller, forced_foot="left", forced_x=0.0, forced_y=0.0)
+    return dataclasses.replace(cfg, controller=ctrl).trial_id
+
+
+def run_forced_trial(cfg: TrialConfig) -> TrialResult:
+    """A forced-step trial (``controller.forced_*``) branched from its cached prelude.
+
+    The rollouts of a capture-region search differ only in where the forced step lands, and
+    the trial is deterministic: up to the lift-off everything is the same. So the first
+    rollout of a state in this process runs setup, settle and the trial clock up to two
+    control ticks before ``forced_time`` and keeps that paused state; each rollout continues
+    it in a forked child process (``os.fork``: an exact copy of everything, the controller's
+    preallocated views into its own buffers included, which a deep copy would break), sets its
+    own forced target there, and sends its row back through a pipe. The row is the one
+    :func:`run_trial` gives (tested column for column) except ``wall_time_s``, the branch's
+    own. Falls back to :func:`run_trial` without ``os.fork``, for a controller without the
+    reference ``cfg`` (a :class:`~controllers.ControllerConfig`), or for a trial that ends
+    before the lift-off.
+    """
+    wall0 = time.perf_counter()
+    if not cfg.controller.forced_foot or not hasattr(os, "fork"):
+        return run_trial(cfg)
+    key = _prelude_key(cfg)
+    br = _BRANCHES.get(key)
+    if br is None:
+        try:
+            br = _prelude(cfg)
+        except Exception:  # run_trial records the failure with its reason
+            br = None
+        if br is None:
+            return run_trial(cfg)
+        _BRANCHES[key] = br
+        while len(_BRANCHES) > BRANCH_CACHE:
+            _BRANCHES.popitem(last=False)
+    _BRANCHES.move_to_end(key)
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: continue the paused trial with this rollout's forced step
+        code = 0
+        try:
+            os.close(r)
+            row = _continue(cfg, br, wall0)
+            with os.fdopen(w, "wb") as f:
+                pickle.dump(row, f)
+        except BaseException:  # the parent sees an empty pipe and runs the trial whole
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(w)
+    with os.fdopen(r, "rb") as f:
+        data = f.read()
+    os.waitpid(pid, 0)
+    if not data:
+        return run_trial(cfg)
+    return TrialResult(pickle.loads(data))
+
+
+def _continue(cfg: TrialConfig, br: _Branch, wall0: float) -> dict[str, Any]:
+    """In the forked child: set the rollout's forced step, run the rest of the trial, the row."""
+    run = cfg.resolved(br.sim.dt)
+    ccfg = getattr(br.ctrl, "cfg", None)
+    for f in ("forced_foot", "forced_x", "forced_y"):  # frozen, but this copy is the child's
+        object.__setattr__(ccfg, f, getattr(run.controller, f))
+    if ccfg != run.controller:
+        raise ConfigError("the rollout differs from its prelude beyond the forced step")
+    br.sim.cfg = run
+    try:
+        out = _run(cfg, 0, False, br.sim, br.ctrl, br.t_settle, wall0, resume=br)
+    except Exception as exc:  # recorded, the search goes on
+        msg = f"{type(exc).__name__}: {exc}"
+        return error_row(cfg, 0, msg, time.perf_counter() - wall0, run=run)
+    assert isinstance(out, TrialResult)
+    return out.row
+
+
+def _prelude(cfg: TrialConfig) -> _Branch | None:
+    """Setup, settle and the trial clock up to just before the forced lift-off (or None)."""
+    factory = resolve_controller(cfg.controller_name)
+    sim = _setup(cfg)
+    ctrl = factory(sim.robot, sim.cfg)
+    if not isinstance(getattr(ctrl, "cfg", None), ControllerConfig):
+        return None
+    ctrl.reset(sim.d, cfg.stance)
+    t_settle = _settle(sim, ctrl)
+    _start_clock(sim)
+    t0 = float(sim.d.time)
+    sub = sim.substeps
+    k_lift = math.ceil((cfg.controller.forced_time - t0 - 1e-9) / sim.dt)
+    pause = max((k_lift // sub - 2) * sub, 0)  # two control ticks early
+    out = _run(cfg, 0, False, sim, ctrl, t_settle, time.perf_counter(), pause_at=pause)
+    return out if isinstance(out, _Branch) else None
 
 
 def check_controller(cfg: TrialConfig, controller_factory: ControllerFactory | None = None) -> None:
@@ -774,10 +880,25 @@ def _start_clock(sim: _Sim) -> None:
     sim.warn0.update({w: int(d.warning[w].number) for w in sim.warns})
 
 
+@dataclasses.dataclass
+class _Branch:
+    """A trial paused at the top of physics step ``k``: all its loop needs to go on."""
+
+    k: int
+    sim: _Sim
+    ctrl: Controller
+    push: Push
+    rec: _Recorder
+    watch: scoring.RestWatch
+    t0: float
+    t_settle: float
+
+
 def _run(
     cfg: TrialConfig, index: int, record: bool, sim: _Sim, ctrl: Controller, t_settle: float,
-    wall0: float,
-) -> TrialResult:  # fmt: skip
+    wall0: float, pause_at: int = -1, resume: _Branch | None = None,
+) -> TrialResult | _Branch:  # fmt: skip
+    """The trial clock's loop; paused (a :class:`_Branch`) at step ``pause_at`` if reached."""
     m, d, dt, sub = sim.m, sim.d, sim.dt, sim.substeps
     t0 = float(d.time)  # MuJoCo's time at the start of the trial clock (= the settle time)
     push = Push(cfg.push, m, sim.robot.info.pelvis_body, sim.mass)
@@ -785,7 +906,14 @@ def _run(
     rec = _Recorder(n_phys // sub + 1, tuple(sim.measure.estimators), sim, record)
     rule, status, message, reason = "", "", "", "max_time"
     watch = scoring.RestWatch(scoring.REST_HOLD, t_from=push.t_end)
-    for k in range(n_phys):
+    k0 = 0
+    if resume is not None:
+        k0, push, rec, watch, t0, t_settle = (
+            resume.k, resume.push, resume.rec, resume.watch, resume.t0, resume.t_settle
+        )
+    for k in range(k0, n_phys):
+        if k == pause_at:
+            return _Branch(k, sim, ctrl, push, rec, watch, t0, t_settle)
         push.before_step(d, k)
         if k % sub:
             mujoco.mj_step(m, d)

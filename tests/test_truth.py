@@ -477,6 +477,30 @@ def test_targets_inside_replay_recovered_and_outside_not(planar: dict[str, Any])
     assert got[0] == "recovered" and got[1] in ("fell", "unsettled")
 
 
+def test_a_branched_rollout_gives_the_whole_trials_row(planar: dict[str, Any]) -> None:
+    # the rollouts continue a cached prelude in a forked child; the rows must be those of the
+    # whole trial, column for column (wall time apart), for a recovering and a falling target
+    from bench import trial as trial_mod
+
+    cfg = planar["_cfg"]
+    lift = planar["settle_time_s"] + planar["decision_time_s"]
+    targets = [(planar["right_deepest_x"], planar["right_deepest_y"]),
+               (planar["right_deepest_x"] + 0.5, planar["right_deepest_y"] - 0.3)]  # fmt: skip
+    trial_mod._BRANCHES.clear()
+    for x, y in targets:
+        fc = forced_trial(cfg, "right", x, y, lift)
+        whole = run_trial(fc).row
+        branched = trial_mod.run_forced_trial(fc).row
+        assert trial_mod._prelude_key(fc) in trial_mod._BRANCHES  # it did branch
+        for k, v in whole.items():
+            if k == "wall_time_s":
+                continue
+            w = branched[k]
+            same = v == w or (isinstance(v, float) and math.isnan(v) and math.isnan(w))
+            assert same, (k, v, w)
+    assert len(trial_mod._BRANCHES) == 1  # one prelude for both targets
+
+
 def test_planar_push_shortest_step_agrees_with_the_icp_within_the_derived_tolerance(
     planar: dict[str, Any],
 ) -> None:

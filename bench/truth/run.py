@@ -48,7 +48,7 @@ from .. import schema as sweep_schema
 from ..backends import BACKENDS, THREAD_VARS, check_address, default_workers, make_pool
 from ..config import SweepConfig, TrialConfig
 from ..sweep import environment, load_run, read_rows
-from ..trial import run_trial
+from ..trial import run_forced_trial
 from . import schema
 from .geometry import Foothold
 from .prelude import NoiseConfig, prelude
@@ -174,8 +174,12 @@ def forced_trial(cfg: TrialConfig, foot: str, x: float, y: float, lift: float) -
 
 
 def rollout(cfg_dict: dict[str, Any]) -> Outcome:
-    """Run one forced-step trial and return its outcome (a picklable task)."""
-    return outcome_of_row(run_trial(TrialConfig.from_dict(cfg_dict)).row)
+    """Run one forced-step trial and return its outcome (a picklable task).
+
+    Branched from the state's prelude cached in this worker (:func:`bench.trial.run_forced_trial`:
+    the same row as a whole trial, without re-running setup, settle and the push each time).
+    """
+    return outcome_of_row(run_forced_trial(TrialConfig.from_dict(cfg_dict)).row)
 
 
 def _prelude_task(
