@@ -54,14 +54,18 @@ from controllers import ControllerConfig
 from estimators.errors import ConfigError
 
 from . import plugins
+from .sensing import SensingConfig
 
 __all__ = [
     "MAGNITUDE_UNITS",
     "MAX_DV",
     "MAX_TIME_AFTER_PUSH",
+    "PUSH2_TRIGGERS",
     "PUSH_KINDS",
     "SIM_FIELDS",
+    "Push2Config",
     "PushConfig",
+    "SensingConfig",
     "SweepConfig",
     "TrialConfig",
     "available_controllers",
@@ -72,10 +76,13 @@ __all__ = [
     "make_trial",
     "parse_directions",
     "parse_grid",
+    "parse_push2",
     "parse_seeds",
 ]
 
 PUSH_KINDS = ("force", "velocity")
+#: What a second push is timed after (:class:`Push2Config`).
+PUSH2_TRIGGERS = ("push", "liftoff")
 #: Units of a push magnitude: a force [N], or the COM velocity change [m/s] (force or velocity).
 MAGNITUDE_UNITS = ("N", "m/s")
 _UNIT_ALIASES = {"n": "N", "m/s": "m/s", "mps": "m/s"}
@@ -99,7 +106,13 @@ SIM_FIELDS = (
     "hold_upper_body",
     "feet",
     "base",
+    "push2",
+    "sensing",
 )
+#: Fields added to :class:`TrialConfig` after its ids were first published: left out of
+#: :attr:`TrialConfig.trial_id` while at their default, so that a trial without them keeps its id
+#: (and a sweep its resumable rows).
+_ID_OPTIONAL: dict[str, Any] = {"push2": None, "sensing": SensingConfig().to_dict()}
 #: Fields of the trial that the controller's own settings mirror (set once, at the top).
 _MIRRORED = ("estimator", "policy", "stepping", "hold_upper_body")
 
@@ -218,6 +231,21 @@ def _plugins(value: Any) -> tuple[str, ...]:
     mods = tuple(dict.fromkeys(str(v).strip() for v in (value or ())))
     plugins.load(mods)
     return mods
+
+
+def _sensing(value: Any) -> SensingConfig:
+    if isinstance(value, SensingConfig):
+        return value
+    if isinstance(value, dict):
+        names = [f.name for f in dataclasses.fields(SensingConfig)]
+        unknown = sorted(set(value) - set(names))
+        if unknown:
+            raise ConfigError(
+                f"sensing.{unknown[0]}: unknown setting; valid: "
+                + ", ".join(f"sensing.{n}" for n in names)
+            )
+        return SensingConfig(**value)
+    raise ConfigError(f"sensing: expected a SensingConfig, got {type(value).__name__}")
 
 
 def _controller_config(value: Any) -> ControllerConfig:
@@ -340,6 +368,68 @@ def parse_directions(text: str | Iterable[float]) -> tuple[float, ...]:
     return tuple(dict.fromkeys(out))
 
 
+_PUSH2_KEYS = ("after", "delay", "magnitude", "direction", "kind", "duration", "body", "unit")
+
+
+def parse_push2(text: Any, defaults: dict[str, Any] | None = None) -> Push2Config | None:
+    """Parse ``--push2``: ``after=push|liftoff,delay=S,magnitude=M,direction=DEG[,...]``.
+
+    Optional keys: ``kind=force|velocity``, ``duration=S``, ``body=NAME``, ``unit=N|mps``.
+
+    Args:
+        text: The option's text, ``none`` / "" / None (no second push), a :class:`Push2Config`,
+            or its dict (a ``run.json``).
+        defaults: Values for the keys not given (the CLI passes the first push's kind, unit
+            and duration), in :class:`Push2Config`'s field names.
+
+    Raises:
+        ConfigError: an unknown or repeated key, a missing ``=`` or a bad value.
+    """
+    if text is None or isinstance(text, Push2Config):
+        return text
+    if isinstance(text, dict):
+        return Push2Config(**text)
+    s = str(text).strip()
+    if s.lower() in ("", "none"):
+        return None
+    hint = (
+        "expected KEY=VALUE pairs separated by commas, e.g. "
+        "after=liftoff,delay=0.1,magnitude=0.4,direction=90, with keys "
+        + ", ".join(_PUSH2_KEYS)
+        + " (after: push | liftoff), or none"
+    )
+    given: dict[str, Any] = {}
+    for item in (p.strip() for p in s.split(",")):
+        if not item:
+            continue
+        key, sep, val = item.partition("=")
+        key = key.strip().lower()
+        if not sep or key not in _PUSH2_KEYS:
+            what = f"unknown key {key!r}" if sep else f"malformed item {item!r}"
+            raise ConfigError(f"--push2: {what}; {hint}")
+        if key in given:
+            raise ConfigError(f"--push2: {key} given twice in {text!r}; {hint}")
+        given[key] = val.strip()
+    if "magnitude" not in given:
+        raise ConfigError(f"--push2: magnitude missing in {text!r}; {hint}")
+    kwargs = dict(defaults or {})
+    for key, val in given.items():
+        kwargs["magnitude_unit" if key == "unit" else key] = val
+    if "unit" not in given and given.get("kind", kwargs.get("kind")) != (defaults or {}).get(
+        "kind", kwargs.get("kind")
+    ):
+        kwargs.pop("magnitude_unit", None)  # another kind than the first's: its own default
+    for key in ("delay", "magnitude", "direction", "duration"):
+        if isinstance(kwargs.get(key), str):
+            try:
+                kwargs[key] = float(kwargs[key])
+            except ValueError:
+                raise ConfigError(
+                    f"--push2: {key}: expected a number, got {kwargs[key]!r}; {hint}"
+                ) from None
+    return Push2Config(**kwargs)
+
+
 def parse_seeds(text: str | Iterable[int]) -> tuple[int, ...]:
     """Parse seeds: an integer N (seeds 0..N-1) or a comma list of non-negative integers.
 
@@ -451,6 +541,75 @@ class PushConfig:
 
 
 @dataclass(frozen=True)
+class Push2Config:
+    """A second push, timed to a phase of the motion the first push started.
+
+    Args:
+        after: What the second push waits for: ``"push"``, the end of the first push (its start
+            for a velocity push); ``"liftoff"``, the first foot lift-off at or after the first
+            push's start, as the harness sees it in the contacts (a foot that touched the floor
+            at the previous control tick touches it no more; never the controller's own
+            state). Without a lift-off the second push never comes (the row says so).
+        delay: Time in [s] from that event to the second push's start, >= 0 (rounded to the
+            physics step; at least the step after the one in which a lift-off was seen).
+        kind: ``"force"`` or ``"velocity"``, as :class:`PushConfig`.
+        direction: Direction in [deg], 0 = +x, 90 = +y (the world's, not relative to the first).
+        magnitude: In ``magnitude_unit``, >= 0 (0: a push of nothing, which changes nothing).
+        duration: Force duration in [s].
+        body: Body the force acts on; None = the pelvis.
+        magnitude_unit: As :class:`PushConfig` (None: N for force, m/s for velocity).
+
+    Raises:
+        ConfigError: a bad field, named ``push2.<field>``.
+    """
+
+    after: str = "push"
+    delay: float = 0.0
+    kind: str = "force"
+    direction: float = 0.0
+    magnitude: float = 0.0
+    duration: float = 0.1
+    body: str | None = None
+    magnitude_unit: str | None = None
+
+    def __post_init__(self) -> None:
+        put = object.__setattr__
+        put(self, "after", _choice("push2.after", self.after, PUSH2_TRIGGERS))
+        put(self, "delay", _positive("push2.delay", self.delay, "s", allow_zero=True))
+        try:
+            p = self.as_push(0.0)
+        except ConfigError as exc:  # named as push2's fields
+            msg = str(exc)
+            for a, b in (("push_duration:", "duration:"), ("push:", "kind:")):
+                msg = b + msg[len(a) :] if msg.startswith(a) else msg
+            raise ConfigError(f"push2.{msg}") from None
+        for name in ("kind", "direction", "magnitude", "duration", "body", "magnitude_unit"):
+            put(self, name, getattr(p, name))
+
+    def as_push(self, start: float) -> PushConfig:
+        """This push as a :class:`PushConfig` starting at ``start`` [s] on the trial clock."""
+        return PushConfig(
+            kind=self.kind,
+            direction=self.direction,
+            magnitude=self.magnitude,
+            duration=self.duration,
+            start=start,
+            body=self.body,
+            magnitude_unit=self.magnitude_unit,
+        )
+
+    def spec(self) -> str:
+        """The ``--push2`` text of this push (:func:`parse_push2` reads it back)."""
+        out = (
+            f"after={self.after},delay={self.delay:g},magnitude={self.magnitude:g},"
+            f"direction={self.direction:g},kind={self.kind},unit={self.magnitude_unit}"
+        )
+        if self.kind == "force":
+            out += f",duration={self.duration:g}"
+        return out + (f",body={self.body}" if self.body else "")
+
+
+@dataclass(frozen=True)
 class TrialConfig:
     """Everything that defines one trial; equal configs give identical rows (wall time apart).
 
@@ -462,7 +621,12 @@ class TrialConfig:
             point as reference, paper Fig. 6b).
         stepping: Whether the controller may step.
         push: The push.
-        seed: Seed of the initial perturbation (see ``perturbation``).
+        push2: A second push timed to the first or to the first lift-off after it
+            (:class:`Push2Config`); None: none.
+        sensing: What the controller and the estimators see: the state of ``delay`` [s] ago
+            with seeded noise (:class:`bench.sensing.SensingConfig`; drawn from the trial's
+            ``seed``); the default is the true state, now.
+        seed: Seed of the initial perturbation (see ``perturbation``) and of the sensing noise.
         timestep: Physics timestep in [s]; None: the model's own (``opt.timestep``), resolved
             when the trial runs (:meth:`resolved`; ``timestep_s`` in the row records it).
         control_rate: Control rate in [Hz]; a control tick holds its torques over
@@ -503,6 +667,8 @@ class TrialConfig:
     policy: str = "estimator"
     stepping: bool = True
     push: PushConfig = field(default_factory=PushConfig)
+    push2: Push2Config | None = None
+    sensing: SensingConfig = field(default_factory=SensingConfig)
     seed: int = 0
     timestep: float | None = None
     control_rate: float | None = None
@@ -533,6 +699,8 @@ class TrialConfig:
             put(self, "push", PushConfig(**self.push))
         if not isinstance(self.push, PushConfig):
             raise ConfigError(f"push: expected a PushConfig, got {type(self.push).__name__}")
+        put(self, "push2", parse_push2(self.push2))
+        put(self, "sensing", _sensing(self.sensing))
         if (
             isinstance(self.seed, bool)
             or not isinstance(self.seed, int | np.integer)
@@ -545,6 +713,9 @@ class TrialConfig:
         duration = self.duration
         if duration is None:
             duration = round(self.push.start + MAX_TIME_AFTER_PUSH, 9)
+            if self.push2 is not None:  # as long after the second push's (earliest) start
+                p2 = self.push2
+                duration = round(self.push.end + p2.delay + p2.duration + MAX_TIME_AFTER_PUSH, 9)
         duration = _positive("duration", duration, "s")
         put(self, "duration", duration)
         put(self, "settle_max", _positive("settle_max", self.settle_max, "s", allow_zero=True))
@@ -618,8 +789,16 @@ class TrialConfig:
 
     @property
     def trial_id(self) -> str:
-        """Stable 16-hex-digit id: a hash of the canonical JSON of the configuration."""
-        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        """Stable 16-hex-digit id: a hash of the canonical JSON of the configuration.
+
+        The fields of :data:`_ID_OPTIONAL` (added later) count only when they are not at their
+        default: a trial that does not use them keeps the id it always had.
+        """
+        d = self.to_dict()
+        for name, default in _ID_OPTIONAL.items():
+            if d.get(name) == default:
+                del d[name]
+        text = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
@@ -724,11 +903,15 @@ class SweepConfig:
     hold_upper_body: bool = TrialConfig.hold_upper_body
     feet: tuple[str, str] | None = None
     base: str | None = None
+    push2: Push2Config | None = None
+    sensing: SensingConfig = field(default_factory=SensingConfig)
 
     def __post_init__(self) -> None:
         put = object.__setattr__
         put(self, "plugins", _plugins(self.plugins))  # first: they may register names
         put(self, "controller", _controller_config(self.controller))
+        put(self, "push2", parse_push2(self.push2))
+        put(self, "sensing", _sensing(self.sensing))
         put(self, "feet", _feet(self.feet))
         put(self, "base", _base(self.base))
         for name in (

@@ -18,18 +18,34 @@ Two kinds (``PushConfig.kind``):
   stops the feet, so the COM velocity change measured ~20 ms later is smaller (recorded separately
   by the trial as ``com_dv_measured_mps``). The impulse is ``mass * magnitude``.
 
-In both cases the implied COM velocity change is ``impulse / mass``.
+In both cases the implied COM velocity change is ``impulse / mass``. A force push adds its force
+to ``xfrc_applied`` and takes it away again, so two pushes may overlap on one body (exact for one
+push alone: ``0 + F - F = 0``).
+
+A second push (:class:`SecondPush`, ``TrialConfig.push2``) is a :class:`Push` whose start is
+known only while the trial runs: ``delay`` after the end of the first push, or after the first
+foot lift-off at or after the first push's start, which the harness reads from its own contact
+measurement (a foot that touched the floor at the previous control tick and no longer does).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import mujoco
+import numpy as np
 
 from estimators.errors import ConfigError
 
-from .config import PushConfig
+from .config import Push2Config, PushConfig
 
-__all__ = ["Push", "free_joint_dof", "implied_dv"]
+__all__ = ["PUSH2_OUTCOMES", "Push", "SecondPush", "free_joint_dof", "implied_dv"]
+
+#: What became of a second push: ``applied`` (it started), ``no_liftoff`` (no foot lifted off
+#: after the first push before the trial ended), ``not_reached`` (triggered, but the trial ended
+#: before its start), "" (no second push).
+PUSH2_OUTCOMES = ("applied", "no_liftoff", "not_reached", "")
 
 
 def free_joint_dof(model: mujoco.MjModel, body_id: int) -> int:
@@ -120,11 +136,16 @@ class Push:
         """Apply the push for physics step ``k`` (call before stepping from time ``k * dt``)."""
         if self.spec.kind == "force":
             on = self.k_start <= k < self.k_end
-            if on != self._active:
-                data.xfrc_applied[self.body_id, :3] = self.force if on else 0.0
+            if on != self._active:  # added and taken away: pushes on one body may overlap
+                data.xfrc_applied[self.body_id, :3] += self.force if on else -self.force
                 self._active = on
         elif k == self.k_start:
             data.qvel[self.dof : self.dof + 3] += self.spec.magnitude * self.direction
+
+    def retime(self, k_start: int) -> None:
+        """Start at physics step ``k_start`` instead (a start known only while the trial runs)."""
+        self.k_end = k_start + self.n_steps
+        self.k_start = k_start
 
     def clear(self, data: mujoco.MjData) -> None:
         """Remove any applied force."""
@@ -144,3 +165,99 @@ class Push:
 def implied_dv(impulse: float, mass: float) -> float:
     """COM velocity change [m/s] implied by ``impulse`` [N s] on a robot of ``mass`` [kg]."""
     return float(impulse) / float(mass)
+
+
+class SecondPush:
+    """The schedule of a second push: armed by its trigger, then applied as a :class:`Push`.
+
+    Args:
+        spec: The second push.
+        first: The first push (bound to the same model).
+        model: The compiled model.
+        pelvis: Name of the pelvis body.
+        mass: Total mass [kg].
+        feet: Foot names, in the order of the ``touching`` arrays :meth:`observe` gets.
+
+    Raises:
+        ConfigError: as :class:`Push` (an unknown body, a velocity push on another body).
+    """
+
+    NEVER = 1 << 62  # a physics step no trial reaches
+
+    def __init__(
+        self,
+        spec: Push2Config,
+        first: Push,
+        model: mujoco.MjModel,
+        pelvis: str,
+        mass: float,
+        feet: Sequence[str],
+    ) -> None:
+        self.spec = spec
+        self.first = first
+        self.feet = tuple(feet)
+        self.push = Push(spec.as_push(0.0), model, pelvis, mass)
+        self.push.retime(self.NEVER)
+        self.k_delay = round(spec.delay / self.push.dt)
+        self.k_fire: int | None = None  # physics step of the trigger
+        self.foot = ""  # the foot that lifted off
+        self.started = False
+        self._prev: np.ndarray | None = None
+        if spec.after == "push":
+            self._fire(first.k_end, "", first.k_end)
+
+    def _fire(self, k: int, foot: str, earliest: int) -> None:
+        self.k_fire, self.foot = k, foot
+        self.push.retime(max(earliest, k + self.k_delay))
+
+    def observe(self, k: int, touching: np.ndarray) -> None:
+        """At the control tick of physics step ``k``: which feet touch the floor now.
+
+        The first tick at or after the first push's start at which a foot that touched at the
+        previous tick touches no more fires a ``liftoff`` trigger; the push then starts
+        ``delay`` later, at the earliest at the next physics step (this one's forces are set).
+        """
+        if self.k_fire is not None or self.spec.after != "liftoff":
+            return
+        prev, self._prev = self._prev, np.array(touching, dtype=bool)
+        if prev is None or k < self.first.k_start:
+            return
+        up = prev & ~self._prev
+        if up.any():
+            self._fire(k, self.feet[int(np.argmax(up))], k + 1)
+
+    def before_step(self, data: mujoco.MjData, k: int) -> None:
+        """Apply the push for physics step ``k`` (once triggered)."""
+        if k >= self.push.k_start:
+            self.started = True
+        self.push.before_step(data, k)
+
+    @property
+    def t_end(self) -> float:
+        """Time the push ends [s] once triggered, -inf before (the rest rule waits for it)."""
+        return -math.inf if self.k_fire is None else self.push.t_end
+
+    def clear(self, data: mujoco.MjData) -> None:
+        """Remove any applied force."""
+        self.push.clear(data)
+
+    def summary(self) -> dict[str, float | str]:
+        """The ``push2_*`` outcome columns of the results row."""
+        p = self.push
+        if self.started:
+            outcome = "applied"
+        elif self.k_fire is None:
+            outcome = "no_liftoff"
+        else:
+            outcome = "not_reached"
+        fired = self.k_fire is not None
+        return {
+            "push2_outcome": outcome,
+            "push2_trigger_s": self.k_fire * p.dt if self.k_fire is not None else math.nan,
+            "push2_start_s": p.t_start if self.started else math.nan,
+            "push2_foot": self.foot if fired else "",
+            "push2_body": p.body_name,
+            "push2_force_n": float(p.force_n),
+            "push2_impulse_ns": float(p.impulse),
+            "push2_dv_mps": float(p.dv_implied),
+        }

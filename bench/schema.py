@@ -28,7 +28,8 @@ import estimators
 import models
 from estimators.errors import ConfigError
 
-from .config import MAGNITUDE_UNITS, PUSH_KINDS
+from .config import MAGNITUDE_UNITS, PUSH2_TRIGGERS, PUSH_KINDS
+from .push import PUSH2_OUTCOMES
 from .scoring import MEASURE_DELAY, REST_HOLD, SETTLE_SPEED, STATUSES, STOP_REASONS
 
 DELAY_MS = f"{MEASURE_DELAY * 1e3:g} ms"  # "20 ms"
@@ -170,7 +171,42 @@ BASE_COLUMNS: tuple[Column, ...] = (
         "push_start_s", "float64", "s", "push start on the trial clock (0 = end of settling)",
         nullable=False,
     ),
-    Column("seed", "Int64", "-", "seed of the initial joint-velocity perturbation", nullable=False),
+    Column(
+        "push2_after",
+        "string",
+        "-",
+        "second push timed after: push (the first push's end) | liftoff (the first foot "
+        "lift-off after the first push's start) | empty: no second push",
+        choices=(*PUSH2_TRIGGERS, ""),
+    ),
+    Column("push2_delay_s", "float64", "s", "second push's delay after its trigger"),
+    Column("push2_kind", "string", "-", "second push's kind (force | velocity)"),
+    Column("push2_direction_deg", "float64", "deg", "second push's direction (world)"),
+    Column("push2_magnitude", "float64", "N | m/s", "second push's magnitude, in its unit"),
+    Column("push2_magnitude_unit", "string", "-", "second push's unit (N | m/s)"),
+    Column("push2_duration_s", "float64", "s", "second push's force duration"),
+    Column("push2_body", "string", "-", "body the second push acts on"),
+    Column(
+        "seed",
+        "Int64",
+        "-",
+        "seed of the initial joint-velocity perturbation and of the sensing noise",
+        nullable=False,
+    ),
+    Column(
+        "state_delay_s",
+        "float64",
+        "s",
+        "delay of the state the controller and the estimators see (0: now)",
+    ),
+    Column("state_noise_com_m", "float64", "m", "std of the noise on the sensed COM"),
+    Column("state_noise_com_vel_mps", "float64", "m/s", "std of the noise on the COM velocity"),
+    Column(
+        "state_noise_angmom", "float64", "kg m^2/s", "std of the noise on the angular momentum"
+    ),
+    Column("state_noise_cop_m", "float64", "m", "std of the noise on the sensed COP"),
+    Column("state_noise_qpos_rad", "float64", "rad", "std of the noise on joint positions"),
+    Column("state_noise_qvel_radps", "float64", "rad/s", "std of the noise on joint velocities"),
     Column(
         "timestep_s",
         "float64",
@@ -211,6 +247,26 @@ BASE_COLUMNS: tuple[Column, ...] = (
         "m/s",
         "COM velocity change the impulse implies (impulse / total mass)",
     ),
+    Column(
+        "push2_outcome",
+        "string",
+        "-",
+        "what became of the second push: applied | no_liftoff (no lift-off before the trial "
+        "ended) | not_reached (triggered, the trial ended first) | empty: none",
+        choices=PUSH2_OUTCOMES,
+    ),
+    Column(
+        "push2_trigger_s",
+        "float64",
+        "s",
+        "time of the second push's trigger on the trial clock (the lift-off or the first "
+        "push's end; NaN: never)",
+    ),
+    Column("push2_start_s", "float64", "s", "time the second push started (NaN: never)"),
+    Column("push2_foot", "string", "-", "foot whose lift-off triggered the second push"),
+    Column("push2_force_n", "float64", "N", "second push's force (0 for velocity pushes)"),
+    Column("push2_impulse_ns", "float64", "N s", "second push's impulse (as scheduled)"),
+    Column("push2_dv_mps", "float64", "m/s", "COM velocity change the second impulse implies"),
     Column(
         "com_dv_measured_mps",
         "float64",

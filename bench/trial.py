@@ -68,7 +68,8 @@ from models.state import StateExtractor
 
 from . import scoring
 from .config import TrialConfig
-from .push import Push
+from .push import Push, SecondPush
+from .sensing import Sensor
 
 __all__ = [
     "ControllerFactory",
@@ -135,6 +136,9 @@ class Series:
     qpos: np.ndarray | None = None  # (n, nq) when recorded (replay)
     qvel: np.ndarray | None = None  # (n, nv) when recorded
     extra: dict[str, np.ndarray] = field(default_factory=dict)  # the controller's record
+    # what the controller and the estimators saw when sensing is on (bench.sensing), recorded:
+    # "com", "com_vel", "ang_mom" (n, 3) and "cop" (n, 2), NaN where no state
+    sensed: dict[str, np.ndarray] = field(default_factory=dict)
 
     def frame(self) -> pd.DataFrame:
         """Return the series as a pandas DataFrame (one row per tick; polygons as flat lists)."""
@@ -166,6 +170,9 @@ class Series:
         cols["torque_ratio"] = self.torque_ratio
         for name, v in self.extra.items():
             cols[f"ctrl_{name}"] = v
+        for name, v in self.sensed.items():
+            for i, ax in enumerate("xyz"[: v.shape[1]]):
+                cols[f"sensed_{name}_{ax}"] = v[:, i]
         if self.qpos is not None and self.qvel is not None:
             cols["qpos"] = [r.tolist() for r in self.qpos]
             cols["qvel"] = [r.tolist() for r in self.qvel]
@@ -202,11 +209,17 @@ class Measurement:
 
     def __call__(self, d: mujoco.MjData) -> tuple[CentroidalState | None, dict[str, BalancePoint]]:
         """``(state, points)`` now (after ``mj_step1``); ``(None, {})`` without a state."""
-        try:
-            state = self.extractor.extract(d)
-        except Exception:  # e.g. the COM at the floor: no state this tick, the fall rules decide
+        state = self.state(d)
+        if state is None:
             return None, {}
         return state, estimators.evaluate(self.estimators, state)
+
+    def state(self, d: mujoco.MjData) -> CentroidalState | None:
+        """The state now (after ``mj_step1``), without the estimators; None without one."""
+        try:
+            return self.extractor.extract(d)
+        except Exception:  # e.g. the COM at the floor: no state this tick, the fall rules decide
+            return None
 
 
 @dataclass
@@ -231,6 +244,7 @@ class _Sim:
     measure: Measurement
     warns: dict[int, str]  # MuJoCo instability warnings counted as divergence
     warn0: dict[int, int]
+    sensor: Sensor | None = None  # what the controller and estimators see (None: the truth)
 
 
 class _Recorder:
@@ -260,6 +274,10 @@ class _Recorder:
         self.qpos = np.zeros((n, sim.m.nq)) if full else None
         self.qvel = np.zeros((n, sim.m.nv)) if full else None
         self.extra: dict[str, np.ndarray] = {}
+        self.sensed: dict[str, np.ndarray] = {}
+        if full and sim.sensor is not None:
+            self.sensed = {k: np.full((n, 2 if k == "cop" else 3), np.nan)
+                           for k in ("com", "com_vel", "ang_mom", "cop")}  # fmt: skip
         self.last_hull: Any = None
         self._phase_idx = {p: i for i, p in enumerate(PHASES)}
         self._qp_idx = {p: i for i, p in enumerate(QP_STATUSES)}
@@ -312,6 +330,13 @@ class _Recorder:
         self.qp[i] = self._qp_idx.get(cmd.qp_status, -1)
         m = sim.m
         self.torque[i] = float(np.max(np.abs(d.ctrl * sim.gear) / sim.tau_lim)) if m.nu else 0.0
+        seen = None if sim.sensor is None else sim.sensor.seen
+        if self.sensed and seen is not None:
+            self.sensed["com"][i] = seen.com
+            self.sensed["com_vel"][i] = seen.com_vel
+            self.sensed["ang_mom"][i] = seen.angular_momentum
+            if seen.cop is not None:
+                self.sensed["cop"][i] = seen.cop
         for name, v in cmd.record.items():
             if name not in self.extra:
                 self.extra[name] = np.full(len(self.t), np.nan)
@@ -345,6 +370,7 @@ class _Recorder:
             qpos=None if self.qpos is None else self.qpos[:n],
             qvel=None if self.qvel is None else self.qvel[:n],
             extra={k: v[:n] for k, v in self.extra.items()},
+            sensed={k: v[:n] for k, v in self.sensed.items()},
         )
 
 
@@ -383,12 +409,37 @@ def _config_columns(cfg: TrialConfig, index: int, run: TrialConfig | None = None
         "magnitude_unit": p.unit,
         "push_duration_s": p.duration,
         "push_start_s": p.start,
+        **_push2_columns(cfg),
         "seed": cfg.seed,
+        **_sensing_columns(cfg),
         "timestep_s": math.nan if ts is None else ts,
         "control_rate_hz": rate,
         "duration_s": cfg.duration,
         "settle_max_s": cfg.settle_max,
     }
+
+
+def _push2_columns(cfg: TrialConfig) -> dict[str, Any]:
+    """The second push's configuration columns (empty without one)."""
+    p2 = cfg.push2
+    if p2 is None:
+        return {"push2_after": "", "push2_delay_s": math.nan, "push2_kind": "",
+                "push2_direction_deg": math.nan, "push2_magnitude": math.nan,
+                "push2_magnitude_unit": "", "push2_duration_s": math.nan,
+                "push2_body": ""}  # fmt: skip
+    return {"push2_after": p2.after, "push2_delay_s": p2.delay, "push2_kind": p2.kind,
+            "push2_direction_deg": p2.direction, "push2_magnitude": p2.magnitude,
+            "push2_magnitude_unit": str(p2.magnitude_unit), "push2_duration_s": p2.duration,
+            "push2_body": p2.body or ""}  # fmt: skip
+
+
+def _sensing_columns(cfg: TrialConfig) -> dict[str, Any]:
+    """What the controller and the estimators saw: the state delay and the noise levels."""
+    z = cfg.sensing
+    return {"state_delay_s": z.delay, "state_noise_com_m": z.com,
+            "state_noise_com_vel_mps": z.com_vel, "state_noise_angmom": z.angular_momentum,
+            "state_noise_cop_m": z.cop, "state_noise_qpos_rad": z.qpos,
+            "state_noise_qvel_radps": z.qvel}  # fmt: skip
 
 
 def _empty_outcome(names: tuple[str, ...] | list[str]) -> dict[str, Any]:
@@ -397,6 +448,13 @@ def _empty_outcome(names: tuple[str, ...] | list[str]) -> dict[str, Any]:
         "push_force_n": math.nan,
         "impulse_ns": math.nan,
         "push_dv_mps": math.nan,
+        "push2_outcome": "",
+        "push2_trigger_s": math.nan,
+        "push2_start_s": math.nan,
+        "push2_foot": "",
+        "push2_force_n": math.nan,
+        "push2_impulse_ns": math.nan,
+        "push2_dv_mps": math.nan,
         "com_dv_measured_mps": math.nan,
         "status": "error",
         "stop_reason": "exception",
@@ -640,6 +698,11 @@ def _setup(cfg: TrialConfig) -> _Sim:
             mujoco.mjtWarning.mjWARN_BADCTRL,
         )
     }
+    measure = Measurement(robot)
+    sensor = None
+    if run.sensing.on:  # only then: the true state, now, otherwise (bit for bit)
+        dt_ctrl = run.substeps * run.timestep
+        sensor = Sensor(robot, run.sensing, dt_ctrl, run.seed, measure.estimators)
     return _Sim(
         cfg=run,
         robot=robot,
@@ -656,9 +719,10 @@ def _setup(cfg: TrialConfig) -> _Sim:
         z_min=cfg.fall_height * float(d.xpos[pelvis_id, 2]),
         tau_lim=_torque_limits(m),
         gear=m.actuator_gear[:, 0].copy(),
-        measure=Measurement(robot),
+        measure=measure,
         warns=warns,
         warn0={w: int(d.warning[w].number) for w in warns},
+        sensor=sensor,
     )
 
 
@@ -701,8 +765,13 @@ def _control_tick(
     written to ``data.ctrl``; the caller records and calls ``mj_step2``.
     """
     mujoco.mj_step1(sim.m, sim.d)
-    state, points = sim.measure(sim.d)
-    cmd = ctrl.tick(sim.d, state, points)
+    if sim.sensor is None:
+        state, points = sim.measure(sim.d)
+        cmd = ctrl.tick(sim.d, state, points)
+    else:  # the controller and the estimators see the sensed state (bench.sensing)
+        state = sim.measure.state(sim.d)  # the truth: recorded and scored
+        view, seen, points = sim.sensor.sense(sim.d, state)
+        cmd = ctrl.tick(view, seen, points)
     sim.d.ctrl[:] = cmd.ctrl
     return state, points, cmd
 
@@ -770,12 +839,15 @@ def _run(
     m, d, dt, sub = sim.m, sim.d, sim.dt, sim.substeps
     t0 = float(d.time)  # MuJoCo's time at the start of the trial clock (= the settle time)
     push = Push(cfg.push, m, sim.robot.info.pelvis_body, sim.mass)
+    push2 = _second_push(sim, push)
     n_phys = round(float(cfg.duration or 0.0) / dt)  # resolved by TrialConfig: never None
     rec = _Recorder(n_phys // sub + 1, tuple(sim.measure.estimators), sim, record)
     rule, status, message, reason = "", "", "", "max_time"
     watch = scoring.RestWatch(scoring.REST_HOLD, t_from=push.t_end)
     for k in range(n_phys):
         push.before_step(d, k)
+        if push2 is not None:
+            push2.before_step(d, k)
         if k % sub:
             mujoco.mj_step(m, d)
             continue
@@ -783,6 +855,9 @@ def _run(
         # exact tick grid on the trial clock (d.time accumulates rounding)
         t = round(k * dt, 12)
         i = rec.record(sim, t, state, points, cmd)
+        if push2 is not None:  # the lift-off trigger reads the harness's contacts of this tick
+            push2.observe(k, sim.measure.extractor.contacts.touching)
+            watch.t_from = max(push.t_end, push2.t_end)  # at rest only after both pushes
         mujoco.mj_step2(m, d)
         rule, status, message = _end_check(
             sim, float(rec.pelvis_z[i]), rec.contact[i], ctrl, t0
@@ -795,9 +870,23 @@ def _run(
             status, reason = scoring.RECOVERED, "at_rest"
             break
     push.clear(d)
+    if push2 is not None:
+        push2.clear(d)
     rest_t = watch.since if status == scoring.RECOVERED else math.nan
-    return _score(cfg, index, sim, rec, ctrl, push, rule, status or "unsettled", reason,
-                  message, t0, t_settle, rest_t, wall0)  # fmt: skip
+    res = _score(cfg, index, sim, rec, ctrl, push, rule, status or "unsettled", reason,
+                 message, t0, t_settle, rest_t, wall0)  # fmt: skip
+    if push2 is not None:
+        res.row.update(push2.summary())
+    return res
+
+
+def _second_push(sim: _Sim, first: Push) -> SecondPush | None:
+    """The trial's second push (None without one), bound to its model and the harness's feet."""
+    spec = sim.cfg.push2
+    if spec is None:
+        return None
+    feet = sim.measure.extractor.feet
+    return SecondPush(spec, first, sim.m, sim.robot.info.pelvis_body, sim.mass, feet)
 
 
 def _score(

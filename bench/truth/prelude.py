@@ -43,6 +43,7 @@ from models.state import StateExtractor
 
 from ..config import TrialConfig
 from ..scoring import first_step_call, tick_at
+from ..sensing import CentroidalNoise
 from ..trial import Series, run_trial
 from .geometry import Foothold, convex_hull, lipm_capturable
 
@@ -52,8 +53,11 @@ FEET = ("left", "right")
 
 
 @dataclass(frozen=True)
-class NoiseConfig:
+class NoiseConfig(CentroidalNoise):
     """Seeded Gaussian noise on what the estimators see (standard deviations per axis, SI).
+
+    The levels and their draws are :class:`bench.sensing.CentroidalNoise`'s (one
+    implementation of state noise for the trials' sensing and this scoreboard).
 
     Args:
         com: COM position [m] (each of x, y, z).
@@ -64,54 +68,12 @@ class NoiseConfig:
             (white noise).
     """
 
-    com: float = 0.0
-    com_vel: float = 0.0
-    angular_momentum: float = 0.0
-    cop: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, unit in (
-            ("com", "m"),
-            ("com_vel", "m/s"),
-            ("angular_momentum", "kg m^2/s"),
-            ("cop", "m"),
-        ):
-            v = getattr(self, name)
-            try:
-                x = float(v)
-            except (TypeError, ValueError):
-                raise ConfigError(
-                    f"noise.{name}: expected a number in [{unit}], got {v!r}"
-                ) from None
-            if not math.isfinite(x) or x < 0.0:
-                raise ConfigError(f"noise.{name}: must be a finite number >= 0 [{unit}], got {v!r}")
-            object.__setattr__(self, name, x)
+        super().__post_init__()
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f"noise.seed: expected an integer >= 0, got {self.seed!r}")
-
-    @property
-    def active(self) -> bool:
-        """Any level above zero."""
-        return any(getattr(self, k) > 0.0 for k in ("com", "com_vel", "angular_momentum", "cop"))
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form."""
-        return dataclasses.asdict(self)
-
-    def apply(self, state: CentroidalState, rng: np.random.Generator) -> CentroidalState:
-        """``state`` with this noise from ``rng`` (11 draws: COM 3, velocity 3, L 3, COP 2)."""
-        z = rng.standard_normal(11)
-        cop = None
-        if state.cop is not None:
-            cop = state.cop + self.cop * z[9:11]
-        return dataclasses.replace(
-            state,
-            com=state.com + self.com * z[0:3],
-            com_vel=state.com_vel + self.com_vel * z[3:6],
-            angular_momentum=state.angular_momentum + self.angular_momentum * z[6:9],
-            cop=cop,
-        )
 
 
 def noise_rng(noise: NoiseConfig, trial_id: str) -> np.random.Generator:
