@@ -41,6 +41,8 @@ from . import paper, perf, plugins, schema  # noqa: E402
 from .backends import check_backend  # noqa: E402
 from .compare import compare  # noqa: E402
 from .config import (  # noqa: E402
+    Push2Config,
+    SensingConfig,
     SweepConfig,
     TrialConfig,
     available_controllers,
@@ -52,6 +54,7 @@ from .config import (  # noqa: E402
     make_trial,
     parse_directions,
     parse_grid,
+    parse_push2,
     parse_seeds,
 )
 from .limits import run_limits  # noqa: E402
@@ -245,6 +248,33 @@ def _add_trial_options(p: argparse.ArgumentParser, sweep: bool) -> None:
     )
     g.add_argument(
         "--push-body", default=None, help="body pushed by a force (default: the model's pelvis)"
+    )
+    g.add_argument(
+        "--push2",
+        default=None,
+        metavar="after=push|liftoff,delay=S,magnitude=M,direction=DEG[,...]",
+        help="a second push, DELAY [s] after the first push's end (after=push) or after the "
+        "first foot lift-off after the first push's start (after=liftoff, from the contacts; "
+        "none: no second push); optional kind=force|velocity, duration=S, body=NAME, "
+        "unit=N|mps (default: the first push's kind, unit and duration) (default: none)",
+    )
+
+    g = p.add_argument_group("sensing: what the controller and the estimators see")
+    g.add_argument(
+        "--state-delay",
+        type=float,
+        default=None,
+        metavar="MS",
+        help="they see the state of MS milliseconds ago, contacts and COP included (a whole "
+        "number of control periods) (default: 0, the state now)",
+    )
+    g.add_argument(
+        "--state-noise",
+        default=None,
+        metavar="KEY=STD,...",
+        help="seeded white Gaussian noise (from the trial's seed), std per axis in SI units: "
+        "com [m], com_vel [m/s], angmom [kg m^2/s], cop [m], qpos [rad], qvel [rad/s] "
+        "(joints), e.g. com=0.005,com_vel=0.02,qvel=0.05 (default: none)",
     )
 
     g = p.add_argument_group("simulation")
@@ -592,6 +622,7 @@ _SWEEP_TO_DEST = {
     "stances": "stance",
     "plugins": "plugin",
     "controller": "controller_file",
+    "sensing": "sensing_file",
 }
 
 
@@ -667,9 +698,9 @@ def _file_defaults(path: str, p: argparse.ArgumentParser) -> dict[str, Any]:
     for key, value in data.items():
         k = key.replace("-", "_")
         k = _SWEEP_TO_DEST.get(k, k)
-        if k == "controller_file":
+        if k in ("controller_file", "sensing_file"):
             if not isinstance(value, dict):
-                raise ConfigError(f"--config: 'controller' must be a table of settings in {path}")
+                raise ConfigError(f"--config: {key!r} must be a table of settings in {path}")
         elif k not in dests:
             raise ConfigError(
                 f"--config: unknown key {key!r} in {path}; valid: {', '.join(sorted(dests))}"
@@ -712,6 +743,20 @@ def _controller_args(a: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def _sensing_args(a: argparse.Namespace) -> SensingConfig:
+    """``--state-delay`` and ``--state-noise`` over a ``run.json``'s sensing (flags win)."""
+    base = SensingConfig(**(getattr(a, "sensing_file", None) or {}))
+    opts = SensingConfig.from_options(a.state_delay, a.state_noise)
+    delay = base.delay if a.state_delay is None else opts.delay
+    return opts if a.state_noise is not None else dataclasses.replace(base, delay=delay)
+
+
+def _push2_args(a: argparse.Namespace, unit: str) -> Push2Config | None:
+    """``--push2``, its missing keys from the first push (kind, unit, duration)."""
+    defaults = {"kind": a.push, "magnitude_unit": unit, "duration": a.push_duration}
+    return parse_push2(a.push2, defaults)
+
+
 def _unit(a: argparse.Namespace) -> str:
     unit = _UNITS.get(str(a.magnitude_unit))
     if unit is None:
@@ -746,6 +791,8 @@ def sweep_from_args(a: argparse.Namespace) -> SweepConfig:
                                       "settle_max", "perturbation", "fall_height",
                                       "hold_upper_body", "feet", "base")},
         **_controller_args(a),
+        push2=_push2_args(a, unit),
+        sensing=_sensing_args(a),
     )  # fmt: skip
 
 
@@ -753,7 +800,8 @@ def trial_from_args(a: argparse.Namespace) -> TrialConfig:
     """Build the TrialConfig the ``trial`` options describe."""
     unit = _unit(a)
     mag = a.magnitude if a.magnitude is not None else DEFAULT_MAGNITUDE[a.push, unit]
-    shared = argparse.Namespace(**{**vars(a), **_controller_args(a), "magnitude_unit": unit})
+    extra = {"magnitude_unit": unit, "push2": _push2_args(a, unit), "sensing": _sensing_args(a)}
+    shared = argparse.Namespace(**{**vars(a), **_controller_args(a), **extra})
     return make_trial(
         shared,
         model=a.model,
@@ -930,6 +978,10 @@ def _print_row(row: dict[str, Any]) -> None:
         "sim_time_s",
         "wall_time_s",
     ]
+    if row.get("push2_outcome"):  # a second push: when it came, or why not
+        keys[keys.index("com_dv_measured_mps"):0] = [
+            "push2_outcome", "push2_trigger_s", "push2_foot", "push2_start_s", "push2_impulse_ns"
+        ]  # fmt: skip
     for k in keys:
         if row.get(k) not in ("", None):
             print(f"  {k:22s} {_fmt_unit(k, row[k])}")

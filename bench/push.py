@@ -196,7 +196,10 @@ class SecondPush:
         self.spec = spec
         self.first = first
         self.feet = tuple(feet)
-        self.push = Push(spec.as_push(0.0), model, pelvis, mass)
+        try:
+            self.push = Push(spec.as_push(0.0), model, pelvis, mass)
+        except ConfigError as exc:  # named as push2's field
+            raise ConfigError(f"push2.{str(exc).removeprefix('push_')}") from None
         self.push.retime(self.NEVER)
         self.k_delay = round(spec.delay / self.push.dt)
         self.k_fire: int | None = None  # physics step of the trigger

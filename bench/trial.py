@@ -602,7 +602,7 @@ def check_controller(cfg: TrialConfig, controller_factory: ControllerFactory | N
         sim = _setup(cfg)
         ctrl = factory(sim.robot, sim.cfg)
         ctrl.reset(sim.d, cfg.stance)
-        Push(cfg.push, sim.m, sim.robot.info.pelvis_body, sim.mass)
+        _second_push(sim, Push(cfg.push, sim.m, sim.robot.info.pelvis_body, sim.mass))
         mujoco.mj_step1(sim.m, sim.d)
         cmd = ctrl.tick(sim.d, *sim.measure(sim.d))
         u = np.asarray(getattr(cmd, "ctrl", None), dtype=float)
