@@ -1,0 +1,441 @@
+"""Sensing (state delay and noise on what the controller and estimators see) and second pushes.
+
+Physics checks: the delayed state is the true state of ``delay`` ago to 1e-12; the noise has
+the requested standard deviation and zero mean within the sampling error; neither ever changes
+the simulation of a controller that ignores what it is handed; a shadow ``MjData`` at delay 0
+drives the controller bit for bit as the real data; a second push's impulse shows up in the
+momentum; the lift-off trigger fires after a lift-off, never before.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+import pytest
+
+import estimators
+from bench import schema
+from bench.config import Push2Config, PushConfig, SensingConfig, TrialConfig, parse_push2
+from bench.push import Push, SecondPush
+from bench.sensing import Sensor, parse_state_noise
+from bench.trial import _setup, run_trial
+from controllers import Command
+from models.state import StateExtractor
+
+
+# -- controllers of these tests --------------------------------------------------------------------
+class OpenLoop:
+    """Ignores everything it is handed: a fixed torque profile of the time since its reset."""
+
+    def __init__(self, robot: Any, cfg: Any) -> None:
+        self.nu = robot.model.nu
+        self.phase = np.linspace(0.0, 2.0 * math.pi, self.nu, endpoint=False)
+        self.steps: list[Any] = []
+        self.fallbacks: dict[str, int] = {}
+        self.diverged = False
+        self.t0 = 0.0
+        self.calls = 0
+
+    def reset(self, data: mujoco.MjData, stance: str) -> None:
+        self.t0 = float(data.time)
+
+    def tick(self, data: mujoco.MjData, state: Any, points: Any) -> Command:
+        self.calls += 1
+        t = self.calls * 1e-3  # its own count of ticks: not even the clock is read
+        return Command(ctrl=20.0 * np.sin(5.0 * t + self.phase))
+
+
+def open_loop(robot: Any, cfg: Any) -> OpenLoop:
+    """Factory for ``test_sensing:open_loop``."""
+    return OpenLoop(robot, cfg)
+
+
+@pytest.fixture(scope="module")
+def mini_path(tmp_path_factory: pytest.TempPathFactory) -> str:
+    from conftest import mini_xml
+
+    path = tmp_path_factory.mktemp("model") / "mini.xml"
+    path.write_text(mini_xml())
+    return str(path)
+
+
+def _cfg(mini_path: str, **kw: Any) -> TrialConfig:
+    """A short trial of the mini humanoid under the joint-PD stand-in of test_trial."""
+    base: dict[str, Any] = {
+        "model": mini_path,
+        "push": PushConfig(kind="force", magnitude=60.0, duration=0.05, start=0.1),
+        "duration": 0.4,
+        "controller_name": "test_trial:standin",
+    }
+    base.update(kw)
+    return TrialConfig(**base)
+
+
+def _differing(a: dict[str, Any], b: dict[str, Any], skip: tuple[str, ...] = ()) -> list[str]:
+    out = []
+    for k in a:
+        if k == "wall_time_s" or k in skip or k.startswith(skip):
+            continue
+        va, vb = a[k], b[k]
+        if isinstance(va, float) and isinstance(vb, float) and math.isnan(va) and math.isnan(vb):
+            continue
+        if va != vb:
+            out.append(k)
+    return out
+
+
+CONFIG_COLS = ("trial_id", "state_", "push2_")
+NOISE = SensingConfig(com=0.004, com_vel=0.03, angular_momentum=0.2, cop=0.005, qpos=0.002,
+                      qvel=0.04)  # fmt: skip
+
+
+# -- configuration ---------------------------------------------------------------------------------
+def test_parse_state_noise_and_its_spec_round_trip() -> None:
+    levels = parse_state_noise("com=0.005, com_vel=0.02,angmom=1.5,qvel=0.05")
+    assert levels == {"com": 0.005, "com_vel": 0.02, "angular_momentum": 1.5, "qvel": 0.05}
+    cfg = SensingConfig(**levels)
+    assert parse_state_noise(cfg.noise_spec()) == levels
+    assert parse_state_noise("none") == {} and SensingConfig().noise_spec() == "none"
+    assert SensingConfig.from_options(20, "qpos=0.001").delay == pytest.approx(0.02)
+
+
+BAD = [
+    (lambda: SensingConfig(delay=-0.01), "state_delay: must be a number in [0, 1000] ms, got -10"),
+    (lambda: SensingConfig(qvel=-1.0), "state_noise.qvel: must be a finite number >= 0 [rad/s]"),
+    (lambda: parse_state_noise("com=1,com=2"), "--state-noise: com given twice in 'com=1,com=2'"),
+    (lambda: Push2Config(after="up"), "push2.after: unknown value 'up'; valid options: push, lift"),
+    (lambda: Push2Config(delay=-1), "push2.delay: must be a finite number >= 0 [s], got -1"),
+    (lambda: Push2Config(duration=0.0), "push2.duration: must be a finite number > 0 [s], got 0.0"),
+    (lambda: parse_push2("after=push"), "--push2: magnitude missing in 'after=push'"),
+    (lambda: parse_push2("magnitude=1,when=now"), "--push2: unknown key 'when'"),
+]
+
+
+@pytest.mark.parametrize(("build", "message"), BAD)  # fmt: skip
+def test_bad_values_name_the_field(build: Any, message: str) -> None:
+    with pytest.raises(Exception) as exc:
+        build()
+    assert str(exc.value).startswith(message)
+    assert "\n" not in str(exc.value)
+
+
+def test_trial_ids_of_trials_without_the_new_fields_are_unchanged() -> None:
+    import hashlib
+    import json
+
+    plain = TrialConfig(model="compact")
+    d = plain.to_dict()
+    assert d["sensing"] == SensingConfig().to_dict() and d["push2"] is None  # recorded ...
+    del d["sensing"], d["push2"]  # ... but hashed only when set: the old id
+    old = hashlib.sha1(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    assert plain.trial_id == old[:16]
+    delayed = TrialConfig(model="compact", sensing=SensingConfig(delay=0.01))
+    pushed = TrialConfig(model="compact", push2=Push2Config(magnitude=0.0))
+    assert len({plain.trial_id, delayed.trial_id, pushed.trial_id}) == 3
+    for cfg in (delayed, pushed):
+        assert TrialConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+    # a second push's default duration leaves it the first push's time after its start
+    assert pushed.duration == pytest.approx(plain.push.end + 0.1 + 4.0)
+
+
+# -- the sensor on its own -------------------------------------------------------------------------
+def _sensor_at_rest(mini_robot: Any, cfg: SensingConfig, seed: int = 0) -> tuple[Any, ...]:
+    m = mini_robot.model
+    d = mini_robot.make_data("stand")
+    mujoco.mj_forward(m, d)
+    true = StateExtractor(mini_robot).extract(d)
+    sensor = Sensor(mini_robot, cfg, m.opt.timestep, seed, {"icp": estimators.get("icp")})
+    return m, d, true, sensor
+
+
+def test_noise_has_the_requested_std_and_zero_mean(mini_robot: Any) -> None:
+    """Sample std within 5 standard errors: std(s)/s ~ 1/sqrt(2(n-1)) = 1.1 % for n = 4000."""
+    n = 4000
+    _, d, true, sensor = _sensor_at_rest(mini_robot, NOISE)
+    assert sensor.shadow is not None
+    qadr, dadr = sensor.qadr, sensor.dadr
+    err: dict[str, list[np.ndarray]] = {k: [] for k in ("com", "com_vel", "L", "cop", "q", "v")}
+    for _ in range(n):
+        view, seen, points = sensor.sense(d, true)
+        assert view is sensor.shadow and set(points) == {"icp"}
+        err["q"].append(view.qpos[qadr] - d.qpos[qadr])
+        err["v"].append(view.qvel[dadr] - d.qvel[dadr])
+        # the centroidal levels come on top of what the noisy joints imply: take the
+        # shadow's own noise-free centroidal state as the reference
+        ex = sensor.extractor
+        assert ex is not None
+        mean_com, mean_vel, mean_l = ex.com.copy(), ex.com_vel.copy(), ex.angular_momentum.copy()
+        err["com"].append(seen.com - mean_com)
+        err["com_vel"].append(seen.com_vel - mean_vel)
+        err["L"].append(seen.angular_momentum - mean_l)
+        err["cop"].append(seen.cop - ex.contacts.cop)
+    want = {"com": NOISE.com, "com_vel": NOISE.com_vel, "L": NOISE.angular_momentum,
+            "cop": NOISE.cop, "q": NOISE.qpos, "v": NOISE.qvel}  # fmt: skip
+    rel = 5.0 / math.sqrt(2.0 * (n - 1))
+    for key, sigma in want.items():
+        e = np.array(err[key])  # (n, axes)
+        np.testing.assert_allclose(e.std(axis=0, ddof=1), sigma, rtol=rel, err_msg=key)
+        assert np.all(np.abs(e.mean(axis=0)) < 5.0 * sigma / math.sqrt(n)), key
+    # joint noise reaches the state through the kinematics: the COM seen moves with it
+    assert not np.allclose(sensor.extractor.com, true.com, atol=1e-6)  # type: ignore[union-attr]
+
+
+def test_noise_is_seeded(mini_robot: Any) -> None:
+    def draws(seed: int) -> np.ndarray:
+        _, d, true, sensor = _sensor_at_rest(mini_robot, NOISE, seed)
+        return np.array([sensor.sense(d, true)[1].com for _ in range(5)])
+
+    np.testing.assert_array_equal(draws(3), draws(3))
+    assert not np.allclose(draws(3), draws(4))
+
+
+def test_a_level_at_zero_leaves_the_other_levels_draws_alone(mini_robot: Any) -> None:
+    a = _sensor_at_rest(mini_robot, SensingConfig(com=0.01))
+    b = _sensor_at_rest(mini_robot, SensingConfig(com=0.01, qvel=0.0, com_vel=0.02))
+    for _ in range(3):
+        np.testing.assert_array_equal(a[3].sense(a[1], a[2])[1].com, b[3].sense(b[1], b[2])[1].com)
+
+
+# -- whole trials ----------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("lag", "kw"),
+    [
+        (2, {}),  # the joint-PD stand-in (its gains do not stand much more delay: it diverges)
+        (12, {"controller_name": "test_sensing:open_loop", "settle_max": 0.0, "duration": 0.3}),
+    ],
+)
+def test_delayed_state_is_the_true_state_of_delay_ago(
+    mini_path: str, lag: int, kw: dict[str, Any]
+) -> None:
+    """At tick t the estimators see the true state of t - D (to 1e-12), COP and ICP included."""
+    cfg = _cfg(mini_path, sensing=SensingConfig(delay=lag * 1e-3), **kw)  # 1 ms ticks
+    res = run_trial(cfg, record=True)
+    assert res.row["status"] != "error", res.row["message"]
+    assert res.row["state_delay_s"] == lag * 1e-3
+    s = res.series
+    assert s is not None and s.sensed and len(s.t) > 100
+    for name, true in (("com", s.com), ("com_vel", s.com_vel), ("ang_mom", s.ang_mom)):
+        np.testing.assert_allclose(s.sensed[name][lag:], true[:-lag], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s.sensed["cop"][lag:], s.cop[:-lag], rtol=0, atol=1e-12)
+    # the ICP each tick is that of the state 12 ticks before: com + v / omega, omega = sqrt(g/z)
+    omega = np.sqrt(9.81 / s.com[:-lag, 2])
+    icp = s.com[:-lag, :2] + s.com_vel[:-lag, :2] / omega[:, None]
+    np.testing.assert_allclose(s.points["icp"][lag:, :2], icp, rtol=0, atol=1e-12)
+    assert not np.allclose(s.sensed["com_vel"], s.com_vel)  # the push makes the lag visible
+    frame = s.frame()
+    assert {"sensed_com_x", "sensed_cop_y"} <= set(frame.columns)
+    schema.validate(schema.to_frame([res.row]))
+
+
+def test_a_shadow_at_delay_zero_drives_the_controller_as_the_real_data(
+    mini_path: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The shadow's forward pass gives the controller everything the real data does, bit for bit."""
+    plain = run_trial(_cfg(mini_path), record=True)
+    monkeypatch.setattr(SensingConfig, "on", property(lambda self: True))
+    monkeypatch.setattr(SensingConfig, "shadow", property(lambda self: True))
+    assert _setup(_cfg(mini_path)).sensor is not None
+    shadowed = run_trial(_cfg(mini_path), record=True)
+    assert _differing(plain.row, shadowed.row) == []
+    assert plain.series is not None and shadowed.series is not None
+    np.testing.assert_array_equal(plain.series.qpos, shadowed.series.qpos)
+    for name in ("com", "com_vel", "ang_mom"):
+        np.testing.assert_array_equal(shadowed.series.sensed[name], getattr(plain.series, name))
+
+
+def test_sensing_never_changes_the_physics_of_a_controller_that_ignores_it(mini_path: str) -> None:
+    kw = {"controller_name": "test_sensing:open_loop", "settle_max": 0.0, "duration": 0.3}
+    plain = run_trial(_cfg(mini_path, **kw), record=True)
+    sensed = run_trial(_cfg(mini_path, **kw, sensing=dataclasses.replace(NOISE, delay=0.02)),
+                       record=True)  # fmt: skip
+    assert plain.series is not None and sensed.series is not None
+    np.testing.assert_array_equal(plain.series.qpos, sensed.series.qpos)
+    np.testing.assert_array_equal(plain.series.qvel, sensed.series.qvel)
+    np.testing.assert_array_equal(plain.series.com, sensed.series.com)  # the true state
+    changed = _differing(plain.row, sensed.row, CONFIG_COLS)
+    assert changed and all(c.split("_")[0] in estimators.available() for c in changed), changed
+
+
+def test_centroidal_noise_reaches_the_estimators_and_joint_noise_the_controller(
+    mini_path: str,
+) -> None:
+    """The stand-in reads only the joints of its data: COM noise leaves its physics alone."""
+    plain = run_trial(_cfg(mini_path), record=True)
+    com_only = SensingConfig(com=0.01, com_vel=0.05, angular_momentum=0.5, cop=0.01)
+    noisy = run_trial(_cfg(mini_path, sensing=com_only), record=True)
+    assert plain.series is not None and noisy.series is not None
+    np.testing.assert_array_equal(plain.series.qpos, noisy.series.qpos)
+    assert not np.allclose(plain.series.points["icp"], noisy.series.points["icp"])
+    jittery = run_trial(_cfg(mini_path, sensing=SensingConfig(qvel=0.02)), record=True)
+    assert jittery.row["status"] != "error", jittery.row["message"]
+    assert jittery.series is not None
+    n = min(len(plain.series.t), len(jittery.series.t))
+    assert not np.allclose(plain.series.qpos[:n], jittery.series.qpos[:n])
+
+
+def test_same_seed_same_rows_another_seed_other_rows(mini_path: str) -> None:
+    kw = {"sensing": NOISE, "perturbation": 0.0}  # the noise is then the only randomness
+    a = run_trial(_cfg(mini_path, seed=5, **kw), record=True)
+    b = run_trial(_cfg(mini_path, seed=5, **kw), record=True)
+    c = run_trial(_cfg(mini_path, seed=6, **kw), record=True)
+    assert _differing(a.row, b.row) == []
+    assert a.series is not None and c.series is not None
+    assert "max_com_excursion_m" in _differing(a.row, c.row)
+    n = min(len(a.series.t), len(c.series.t))
+    assert not np.allclose(a.series.sensed["com"][:n], c.series.sensed["com"][:n])
+
+
+def test_a_delay_off_the_control_grid_is_refused(mini_path: str) -> None:
+    row = run_trial(_cfg(mini_path, sensing=SensingConfig(delay=0.0025))).row
+    assert row["status"] == "error"
+    assert "state_delay: 2.5 ms is not a whole number of control periods of 1 ms" in row["message"]
+
+
+@pytest.mark.slow
+def test_a_large_delay_makes_a_push_no_easier() -> None:
+    """Robust threshold (compact, forward, BalanceController) with 40 ms delay <= with none."""
+
+    mags = (0.3, 0.6, 0.9, 1.2, 1.5)
+    thr = {}
+    for delay in (0.0, 0.04):
+        ok = []
+        for mag in mags:
+            cfg = TrialConfig(model="compact", sensing=SensingConfig(delay=delay),
+                              push=PushConfig(magnitude=mag, magnitude_unit="m/s"))  # fmt: skip
+            ok.append(run_trial(cfg).row["status"] == "recovered")
+        thr[delay] = max([0.0] + [m for i, m in enumerate(mags) if all(ok[: i + 1])])
+    assert thr[0.04] <= thr[0.0], thr
+
+
+# -- second pushes ---------------------------------------------------------------------------------
+def test_a_second_push_of_nothing_changes_nothing(mini_path: str) -> None:
+    plain = run_trial(_cfg(mini_path), record=True)
+    nothing = Push2Config(after="push", delay=0.02, magnitude=0.0)
+    again = run_trial(_cfg(mini_path, push2=nothing), record=True)
+    assert again.row["push2_outcome"] == "applied" and again.row["push2_impulse_ns"] == 0.0
+    assert _differing(plain.row, again.row, CONFIG_COLS) == []
+    assert plain.series is not None and again.series is not None
+    np.testing.assert_array_equal(plain.series.qpos, again.series.qpos)
+
+
+def test_second_push_after_the_first_starts_on_time(mini_path: str) -> None:
+    p2 = Push2Config(after="push", delay=0.03, magnitude=40.0, direction=90.0, duration=0.02)
+    row = run_trial(_cfg(mini_path, push2=p2)).row
+    assert row["push2_outcome"] == "applied"
+    assert row["push2_trigger_s"] == pytest.approx(0.15, abs=1e-12)  # the first push's end
+    assert row["push2_start_s"] == pytest.approx(0.18, abs=1e-12)
+    assert row["push2_impulse_ns"] == pytest.approx(40.0 * 0.02, rel=1e-12)
+    schema.validate(schema.to_frame([row]))
+
+
+def test_second_push_impulse_shows_in_the_momentum(mini_robot: Any) -> None:
+    """In zero gravity and in the air the momentum changes by F1 T1 + F2 T2 exactly as far as
+    the discrete integration goes: first order in dt, within 5e-3 of each impulse at dt = 1 ms
+    (measured about 2e-3 for one push in test_trial). Before the second push starts the
+    momentum is the first push's alone."""
+    m = mini_robot.model
+    m.opt.gravity[:] = 0.0
+    d = mini_robot.make_data("stand")
+    d.qpos[2] += 1.0
+    d.qvel[6:] = np.linspace(-0.3, 0.3, m.nv - 6)
+    mujoco.mj_forward(m, d)
+    mass = float(m.body_subtreemass[1])
+
+    def momentum() -> np.ndarray:
+        mujoco.mj_forward(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        return mass * d.subtree_linvel[1].copy()
+
+    first = Push(PushConfig(magnitude=100.0, duration=0.04, start=0.01, body="torso"), m,
+                 "pelvis", mass)  # fmt: skip
+    p2 = Push2Config(after="push", delay=0.02, magnitude=150.0, direction=90.0, duration=0.03)
+    second = SecondPush(p2, first, m, "pelvis", mass, ("left", "right"))
+    assert second.push.k_start == 70  # 0.01 + 0.04 + 0.02 s
+    p0 = momentum()
+    for k in range(120):
+        first.before_step(d, k)
+        second.before_step(d, k)
+        mujoco.mj_step(m, d)
+        if k == 69:  # the last step before the second push
+            np.testing.assert_allclose(momentum() - p0, [4.0, 0.0, 0.0], atol=5e-3 * 4.0)
+    np.testing.assert_allclose(momentum() - p0, [4.0, 4.5, 0.0], atol=5e-3 * 4.5)
+    assert not d.xfrc_applied.any()
+    assert second.summary()["push2_start_s"] == pytest.approx(0.07)
+
+
+def test_overlapping_pushes_on_one_body_add() -> None:
+    m = mujoco.MjModel.from_xml_string(
+        '<mujoco><option timestep="0.001"/><worldbody><body name="b"><freejoint/>'
+        '<geom size="0.1"/></body></worldbody></mujoco>'
+    )
+    d = mujoco.MjData(m)
+    a = Push(PushConfig(magnitude=10.0, duration=0.01, start=0.0, body="b"), m, "b", 1.0)
+    b = Push(PushConfig(magnitude=5.0, duration=0.01, start=0.005, direction=90.0, body="b"),
+             m, "b", 1.0)  # fmt: skip
+    seen = []
+    for k in range(20):
+        a.before_step(d, k)
+        b.before_step(d, k)
+        seen.append(d.xfrc_applied[1, :3].copy())
+    np.testing.assert_allclose(seen[0], [10, 0, 0])
+    np.testing.assert_allclose(seen[7], [10, 5, 0], atol=1e-12)
+    np.testing.assert_allclose(seen[12], [0, 5, 0], atol=1e-12)
+    np.testing.assert_allclose(seen[19], [0, 0, 0], atol=1e-12)
+
+
+def _liftoff(mini_robot: Any, delay: float = 0.01) -> SecondPush:
+    m = mini_robot.model
+    first = Push(PushConfig(magnitude=1.0, start=0.1), m, "pelvis", 50.0)  # step 100
+    spec = Push2Config(after="liftoff", delay=delay, magnitude=1.0)
+    return SecondPush(spec, first, m, "pelvis", 50.0, ("left", "right"))
+
+
+def test_liftoff_trigger_fires_after_a_liftoff_never_before(mini_robot: Any) -> None:
+    both, left, right, none = ([True, True], [True, False], [False, True], [False, False])
+    p = _liftoff(mini_robot)
+    for k in range(0, 100):  # lift-offs before the first push do not count
+        p.observe(k, right if k % 10 == 5 else both)
+    assert p.k_fire is None
+    for k in range(100, 150):  # standing: nothing
+        p.observe(k, both)
+    assert p.k_fire is None and p.summary()["push2_outcome"] == "no_liftoff"
+    p.observe(150, left)  # the right foot lifts off
+    assert (p.k_fire, p.foot) == (150, "right") and p.push.k_start == 160
+    p.observe(151, none)  # only the first lift-off counts
+    assert (p.k_fire, p.foot) == (150, "right")
+    assert p.summary()["push2_outcome"] == "not_reached"
+    p.before_step(mujoco.MjData(mini_robot.model), 160)
+    assert p.summary()["push2_outcome"] == "applied" and p.summary()["push2_foot"] == "right"
+    # single support from the start: the foot already in the air is no lift-off
+    q = _liftoff(mini_robot, delay=0.0)
+    for k in range(100, 140):
+        q.observe(k, left)
+    assert q.k_fire is None
+    q.observe(140, none)
+    assert (q.k_fire, q.foot) == (140, "left") and q.push.k_start == 141  # the next step
+
+
+def test_liftoff_trigger_in_a_stepping_trial() -> None:
+    """On compact under the reference controller: the harness's lift-off (from the contacts)
+    lies between the controller's first step trigger and its touchdown, on the swing foot."""
+    p2 = Push2Config(after="liftoff", delay=0.05, magnitude=0.2, direction=90.0,
+                     magnitude_unit="m/s")  # fmt: skip
+    cfg = TrialConfig(model="compact", push=PushConfig(magnitude=0.5, magnitude_unit="m/s"),
+                      push2=p2)  # fmt: skip
+    res = run_trial(cfg, record=True)
+    row, steps = res.row, res.steps
+    assert row["status"] != "error", row["message"]
+    assert row["push2_outcome"] == "applied" and steps
+    first = steps[0]
+    assert cfg.push.start <= first.t_trigger <= row["push2_trigger_s"] < first.t_touchdown
+    assert row["push2_foot"] == first.foot
+    assert row["push2_start_s"] - row["push2_trigger_s"] == pytest.approx(0.05, abs=1.5e-3)
+    # without a step there is no lift-off, and no second push
+    quiet = TrialConfig(model="compact", push=PushConfig(magnitude=0.1, magnitude_unit="m/s"),
+                        push2=p2, stepping=False, duration=1.5)  # fmt: skip
+    row = run_trial(quiet).row
+    assert row["push2_outcome"] == "no_liftoff" and math.isnan(row["push2_start_s"])
