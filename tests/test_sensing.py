@@ -10,7 +10,12 @@ momentum; the lift-off trigger fires after a lift-off, never before.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -439,3 +444,79 @@ def test_liftoff_trigger_in_a_stepping_trial() -> None:
                         push2=p2, stepping=False, duration=1.5)  # fmt: skip
     row = run_trial(quiet).row
     assert row["push2_outcome"] == "no_liftoff" and math.isnan(row["push2_start_s"])
+
+
+# -- the command line ------------------------------------------------------------------------------
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _bench(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    """``python -m bench`` of this checkout (not an installed one), the tests' plug-ins found."""
+    path = os.pathsep.join([str(ROOT), str(ROOT / "tests")])
+    return subprocess.run([sys.executable, "-m", "bench", *args], cwd=cwd, text=True,
+                          capture_output=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": path})  # fmt: skip
+
+
+CLI_BAD = [
+    (["trial", "--state-delay", "-5"],
+     "bench trial: error: --state-delay: expected a number of milliseconds >= 0, got -5.0"),
+    (["trial", "--state-delay", "2.5", "--model", "compact"],
+     "bench trial: error: state_delay: 2.5 ms is not a whole number of control periods of 1 ms; "
+     "valid: multiples of 1 ms"),
+    (["run", "--state-noise", "com=0.01,imu=2"],
+     "bench run: error: --state-noise: unknown quantity 'imu'; expected KEY=STD pairs separated "
+     "by commas (e.g. com=0.005,com_vel=0.02,qvel=0.05) with keys com, com_vel, angmom, cop, "
+     "qpos, qvel (SI: m, m/s, kg m^2/s, m, rad, rad/s), or none"),
+    (["run", "--state-noise", "qvel=-1"],
+     "bench run: error: --state-noise: qvel: must be a finite number >= 0 [rad/s], got '-1'"),
+    (["run", "--push2", "after=touchdown,magnitude=0.3"],
+     "bench run: error: push2.after: unknown value 'touchdown'; valid options: push, liftoff"),
+    (["trial", "--push2", "magnitude=0.3,body=tail", "--model", "compact"],
+     "bench trial: error: push2.body: unknown body 'tail'; valid options: pelvis, torso"),
+    (["trial", "--push", "velocity", "--push2", "magnitude=0.3,unit=N"],
+     "bench trial: error: push2.magnitude_unit: unknown value 'N' for a velocity push; valid "
+     "options: m/s (mps = m/s)"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("args", "message"), CLI_BAD)
+def test_cli_bad_sensing_and_push2_values_are_one_line_and_status_2(
+    tmp_path: Path, args: list[str], message: str
+) -> None:
+    res = _bench(*args, cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(message), res.stderr
+    assert not list(tmp_path.iterdir())  # nothing left behind
+
+
+def test_cli_run_records_sensing_and_the_second_push(tmp_path: Path, mini_path: str) -> None:
+    out = tmp_path / "r"
+    args = ["run", "--model", mini_path, "--controller", "test_trial:standin", "--directions",
+            "0,", "--magnitudes", "60", "--magnitude-unit", "N", "--push-duration", "0.05",
+            "--push-start", "0.1", "--duration", "0.4", "--state-delay", "2",
+            "--state-noise", "com=0.001,qvel=0.01", "--push2",
+            "after=push,delay=0.01,magnitude=20,direction=90,duration=0.02", "--out", str(out),
+            "--workers", "1", "--no-progress", "--no-report"]  # fmt: skip
+    res = _bench(*args, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    run = json.loads((out / "run.json").read_text())
+    sweep = run["sweep"]
+    assert sweep["sensing"] == {**SensingConfig().to_dict(), "com": 0.001, "qvel": 0.01,
+                                "delay": 0.002}  # fmt: skip
+    assert sweep["push2"] == dataclasses.asdict(Push2Config(
+        after="push", delay=0.01, magnitude=20.0, direction=90.0, duration=0.02, kind="force",
+        magnitude_unit="N"))  # fmt: skip
+    df = schema.read_table(out)
+    row = df.iloc[0]
+    assert row["state_delay_s"] == 0.002 and row["state_noise_qvel_radps"] == 0.01
+    assert row["push2_after"] == "push" and row["push2_outcome"] == "applied"
+    assert row["push2_start_s"] == pytest.approx(0.16) and row["push2_impulse_ns"] == 0.4
+    # the run.json is a configuration: the same sweep again, row for row
+    from bench.cli import parse_run_args, sweep_from_args
+    from bench.config import SweepConfig
+
+    again = sweep_from_args(parse_run_args(["run", "--config", str(out / "run.json")]))
+    assert again == SweepConfig.from_dict(sweep)
+    assert [t.trial_id for t in again.trials()] == df["trial_id"].tolist()
