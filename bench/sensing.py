@@ -139,17 +139,30 @@ class CentroidalNoise:
         return dataclasses.asdict(self)
 
     def apply(self, state: CentroidalState, rng: np.random.Generator) -> CentroidalState:
-        """``state`` with this noise from ``rng`` (11 draws: COM 3, velocity 3, L 3, COP 2)."""
+        """``state`` with this noise from ``rng`` (11 draws: COM 3, velocity 3, L 3, COP 2).
+
+        The noisy state is built on the trusted path (its arrays are new or the immutable
+        state's own); it is still checked as a new state is (finite, COM above the ground).
+
+        Raises:
+            InvalidState: the noisy state does not validate (e.g. the COM below the ground).
+        """
         z = rng.standard_normal(11)
         cop = None
         if state.cop is not None:
             cop = state.cop + self.cop * z[9:11]
-        return dataclasses.replace(
-            state,
+        return CentroidalState.trusted(
+            mass=state.mass,
             com=state.com + self.com * z[0:3],
             com_vel=state.com_vel + self.com_vel * z[3:6],
             angular_momentum=state.angular_momentum + self.angular_momentum * z[6:9],
+            inertia=state.inertia,
+            support_polygon=state.support_polygon,
             cop=cop,
+            gravity=state.gravity,
+            ground_point=state.ground_point,
+            ground_normal=state.ground_normal,
+            time=state.time,
         )
 
 
@@ -388,7 +401,10 @@ class Sensor:
                 seen = None
         self.ticks += 1
         if seen is not None and cfg.centroidal:
-            seen = cfg.apply(seen, self.rng)
+            try:
+                seen = cfg.apply(seen, self.rng)
+            except Exception:  # e.g. a noisy COM under the floor: no state this tick
+                seen = None
         elif cfg.active:
             self.rng.standard_normal(11)  # keep the stream in step
         self.seen = seen

@@ -520,3 +520,14 @@ def test_cli_run_records_sensing_and_the_second_push(tmp_path: Path, mini_path: 
     again = sweep_from_args(parse_run_args(["run", "--config", str(out / "run.json")]))
     assert again == SweepConfig.from_dict(sweep)
     assert [t.trial_id for t in again.trials()] == df["trial_id"].tolist()
+
+
+def test_the_sensing_perf_room_pairs_every_figure_with_mj_step() -> None:
+    from bench.perf import ROOMS
+    from bench.perf import sensing as room
+
+    assert "sensing" in ROOMS
+    r = room.run("compact", calls=5, repeats=2)
+    keys = {f.key for f in r.figures}
+    assert keys == {"shadow_forward", "sense_delay", "sense_noise", "sense_centroidal"}
+    assert all(math.isfinite(r.figure(k).ratio) and r.figure(k).ratio > 0 for k in keys)

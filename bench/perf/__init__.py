@@ -4,6 +4,7 @@ One module per room, each ``run(...) -> Room``:
 
 - :mod:`~bench.perf.estimators`: every registered estimator, alone and all together;
 - :mod:`~bench.perf.state`: the state extraction and its parts;
+- :mod:`~bench.perf.sensing`: what a state delay and state noise add to a control tick;
 - :mod:`~bench.perf.controller`: the control tick as the harness pays it (extraction, every
   estimator, the controller's tick and its breakdown), then the solvers on the tick's QPs;
 - :mod:`~bench.perf.harness`: a trial's cost, trials per minute per worker, the 2-worker
@@ -34,7 +35,7 @@ import numpy as np
 from estimators.errors import ConfigError
 
 from ..sweep import environment
-from . import controller, estimators, harness, state
+from . import controller, estimators, harness, sensing, state
 from . import truth as truth_room
 from .common import Figure, Room, format_room, load_average
 
@@ -44,6 +45,7 @@ __all__ = ["ROOMS", "WHAT", "Figure", "Room", "run"]
 ROOMS: dict[str, Callable[[str, int], Room]] = {
     "estimators": lambda model, trials: estimators.run(model),
     "state": lambda model, trials: state.run(model),
+    "sensing": lambda model, trials: sensing.run(model),
     "controller": lambda model, trials: controller.run(model),
     "harness": lambda model, trials: harness.run(trials),
     "truth": lambda model, trials: truth_room.run(model),
