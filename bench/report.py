@@ -51,7 +51,7 @@ from matplotlib.transforms import blended_transform_factory
 from estimators.errors import ConfigError
 
 from . import schema
-from .config import PushConfig, SweepConfig, TrialConfig
+from .config import Push2Config, PushConfig, SensingConfig, SweepConfig, TrialConfig
 from .scoring import robust_threshold
 from .sweep import environment, load_run, read_rows
 from .trial import Series, run_trial
@@ -967,6 +967,59 @@ def _md_intro(out: Path, df: pd.DataFrame) -> list[str]:
     ]
 
 
+def _md_sensing(df: pd.DataFrame) -> list[str]:
+    """What the controller and the estimators saw, and the second push, when a run set them."""
+    if not len(df) or "state_delay_s" not in df:
+        return []
+    md = []
+    for z in dict.fromkeys(_row_sensing(r) for _, r in df.iterrows()):
+        if z.on:
+            md.append(
+                f"Sensing: the controller and the estimators saw the state of "
+                f"{z.delay * 1e3:g} ms ago, noise (std per axis, SI) {z.noise_spec()}; the trials "
+                "are scored on the true state."
+            )
+    p2 = df["push2_after"].fillna("").astype(str)
+    for spec in sorted(set(p2) - {""}):
+        sub = df[p2 == spec]
+        came = sub["push2_outcome"].fillna("").astype(str).value_counts().to_dict()
+        r = sub.iloc[0]
+        md.append(
+            f"Second push: {r['push2_magnitude']:g} {r['push2_magnitude_unit']} toward "
+            f"{r['push2_direction_deg']:g} deg, {r['push2_delay_s']:g} s after the "
+            f"{'first push' if spec == 'push' else 'first lift-off'}; "
+            + ", ".join(f"{k} {v}" for k, v in came.items())
+        )
+    return [*(line + "\n" for line in md)]
+
+
+def _row_sensing(row: pd.Series) -> SensingConfig:
+    """The sensing a results row records (the defaults for a table without the columns)."""
+
+    def get(name: str) -> float:
+        v = row.get(name, 0.0)
+        return 0.0 if v is None or pd.isna(v) else float(v)
+
+    return SensingConfig(delay=get("state_delay_s"), com=get("state_noise_com_m"),
+                         com_vel=get("state_noise_com_vel_mps"),
+                         angular_momentum=get("state_noise_angmom"),
+                         cop=get("state_noise_cop_m"), qpos=get("state_noise_qpos_rad"),
+                         qvel=get("state_noise_qvel_radps"))  # fmt: skip
+
+
+def _row_push2(row: pd.Series) -> Push2Config | None:
+    """The second push a results row records (None: none, or a table without the columns)."""
+    after = row.get("push2_after")
+    if after is None or pd.isna(after) or not str(after):
+        return None
+    return Push2Config(after=str(after), delay=float(row["push2_delay_s"]),
+                       kind=str(row["push2_kind"]), direction=float(row["push2_direction_deg"]),
+                       magnitude=float(row["push2_magnitude"]),
+                       duration=float(row["push2_duration_s"]),
+                       body=str(row.get("push2_body") or "") or None,
+                       magnitude_unit=str(row["push2_magnitude_unit"]))  # fmt: skip
+
+
 def _md_passive(df: pd.DataFrame) -> list[str]:
     return [
         "## Every estimator, evaluated passively",
@@ -1059,7 +1112,7 @@ def make_report(out: Path | str, trial_id: str | None = None, series: bool = Tru
     thr = robust_thresholds(df) if len(df) else pd.DataFrame()
     if len(thr):
         thr.to_csv(folder / "thresholds.csv", index=False)
-    md = _md_intro(out, df)
+    md = _md_intro(out, df) + _md_sensing(df)
     if len(df):
         md += _group_sections(df, thr, folder, rep)
     md += _md_passive(df)
@@ -1132,6 +1185,8 @@ def _trial_config(row: pd.Series, run: dict[str, Any]) -> TrialConfig:
         policy=str(row["policy"]),
         stepping=bool(row["stepping"]),
         push=push,
+        push2=_row_push2(row),
+        sensing=_row_sensing(row),
         seed=int(row["seed"]),
         timestep=float(row["timestep_s"]),
         control_rate=float(row["control_rate_hz"]),

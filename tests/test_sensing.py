@@ -520,6 +520,13 @@ def test_cli_run_records_sensing_and_the_second_push(tmp_path: Path, mini_path: 
     again = sweep_from_args(parse_run_args(["run", "--config", str(out / "run.json")]))
     assert again == SweepConfig.from_dict(sweep)
     assert [t.trial_id for t in again.trials()] == df["trial_id"].tolist()
+    # the report says what the controller saw and what became of the second push
+    from bench.report import make_report
+
+    text = make_report(out, series=False).markdown.read_text()
+    assert ("Sensing: the controller and the estimators saw the state of 2 ms ago, noise (std "
+            "per axis, SI) com=0.001,qvel=0.01") in text  # fmt: skip
+    assert "Second push: 20 N toward 90 deg, 0.01 s after the first push; applied 1" in text
 
 
 def test_the_sensing_perf_room_pairs_every_figure_with_mj_step() -> None:
