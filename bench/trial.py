@@ -34,6 +34,13 @@ steps is a control tick::
     else:
         mj_step(m, d)                                # torques held
 
+With ``TrialConfig.sensing`` set (:mod:`bench.sensing`) the tick still extracts the true state
+(recorded, scored), then hands the controller and every estimator the sensed view instead:
+``view, seen, points = sensor.sense(d, state)`` and ``ctrl.tick(view, seen, points)``, where
+``view`` is a shadow ``MjData`` with the delayed or noisy joints (the real data otherwise); the
+physics never sees it. A second push (``TrialConfig.push2``) is applied as the first
+(``push2.before_step(d, k)``); its lift-off trigger reads the harness's contacts of each tick.
+
 The recorder stores the COM, its velocity, the support polygon, the COP, the momentum, every
 registered estimator's point (and whether it was valid), the feet, and checks the fall rules
 (:func:`bench.scoring.fall_rule`) and for divergence (non-finite state, MuJoCo's bad-qacc

@@ -12,6 +12,12 @@ both, and then calls the controller::
     d.ctrl[:] = cmd.ctrl
     mujoco.mj_step2(m, d)
 
+With sensing on (``bench.sensing``: a state delay or joint noise) the ``data`` a controller is
+handed is a shadow of the simulation's, holding the sensed joint positions and velocities with
+the forward quantities of ``mj_step1`` recomputed and the real clock (``data.time``): only
+:attr:`Command.ctrl` reaches the simulation, so a controller must not count on writing the
+data it was handed.
+
 A controller never extracts the state or runs an estimator itself: anything that implements
 :class:`Controller` gets every estimator column and every score of the results table. A
 factory ``f(robot, trial_config) -> Controller`` is registered by name
