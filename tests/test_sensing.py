@@ -236,15 +236,23 @@ def test_delayed_state_is_the_true_state_of_delay_ago(
     schema.validate(schema.to_frame([res.row]))
 
 
+@pytest.mark.parametrize("reference", [False, True])
 def test_a_shadow_at_delay_zero_drives_the_controller_as_the_real_data(
-    mini_path: str, monkeypatch: pytest.MonkeyPatch
+    mini_path: str, monkeypatch: pytest.MonkeyPatch, reference: bool
 ) -> None:
-    """The shadow's forward pass gives the controller everything the real data does, bit for bit."""
-    plain = run_trial(_cfg(mini_path), record=True)
+    """The shadow's forward pass gives the controller everything the real data does, bit for
+    bit: the joint-PD stand-in, and the reference whole-body QP controller stepping on compact
+    (mass matrix, bias, Jacobians and their derivatives, contacts for touchdown)."""
+    cfg = _cfg(mini_path)
+    if reference:
+        cfg = TrialConfig(model="compact", push=PushConfig(magnitude=0.6, magnitude_unit="m/s",
+                                                           direction=30.0))  # fmt: skip
+    plain = run_trial(cfg, record=True)
     monkeypatch.setattr(SensingConfig, "on", property(lambda self: True))
     monkeypatch.setattr(SensingConfig, "shadow", property(lambda self: True))
-    assert _setup(_cfg(mini_path)).sensor is not None
-    shadowed = run_trial(_cfg(mini_path), record=True)
+    assert _setup(cfg).sensor is not None
+    shadowed = run_trial(cfg, record=True)
+    assert plain.row["n_steps"] == (1 if reference else 0)
     assert _differing(plain.row, shadowed.row) == []
     assert plain.series is not None and shadowed.series is not None
     np.testing.assert_array_equal(plain.series.qpos, shadowed.series.qpos)
