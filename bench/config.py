@@ -57,6 +57,7 @@ from . import plugins
 from .sensing import SensingConfig
 
 __all__ = [
+    "LATER_FIELDS",
     "MAGNITUDE_UNITS",
     "MAX_DV",
     "MAX_TIME_AFTER_PUSH",
@@ -109,10 +110,11 @@ SIM_FIELDS = (
     "push2",
     "sensing",
 )
-#: Fields added to :class:`TrialConfig` after its ids were first published: left out of
-#: :attr:`TrialConfig.trial_id` while at their default, so that a trial without them keeps its id
-#: (and a sweep its resumable rows).
-_ID_OPTIONAL: dict[str, Any] = {"push2": None, "sensing": SensingConfig().to_dict()}
+#: Fields added to :class:`TrialConfig` (and :class:`SweepConfig`) after ids and run.json files
+#: were first written, with their defaults: left out of :attr:`TrialConfig.trial_id` while at
+#: their default, so that a trial without them keeps its id, and a run.json without them reads
+#: as one with the defaults (a sweep resumes into its rows).
+LATER_FIELDS: dict[str, Any] = {"push2": None, "sensing": SensingConfig().to_dict()}
 #: Fields of the trial that the controller's own settings mirror (set once, at the top).
 _MIRRORED = ("estimator", "policy", "stepping", "hold_upper_body")
 
@@ -791,11 +793,11 @@ class TrialConfig:
     def trial_id(self) -> str:
         """Stable 16-hex-digit id: a hash of the canonical JSON of the configuration.
 
-        The fields of :data:`_ID_OPTIONAL` (added later) count only when they are not at their
+        The fields of :data:`LATER_FIELDS` (added later) count only when they are not at their
         default: a trial that does not use them keeps the id it always had.
         """
         d = self.to_dict()
-        for name, default in _ID_OPTIONAL.items():
+        for name, default in LATER_FIELDS.items():
             if d.get(name) == default:
                 del d[name]
         text = json.dumps(d, sort_keys=True, separators=(",", ":"))

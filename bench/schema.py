@@ -44,6 +44,7 @@ __all__ = [
     "COLUMNS",
     "DELAY_MS",
     "ESTIMATOR_SUFFIXES",
+    "LATER_COLUMNS",
     "STATUSES",
     "STOP_REASONS",
     "Column",
@@ -366,6 +367,15 @@ BASE_COLUMNS: tuple[Column, ...] = (
     Column("ref_x", "float64", "m", "reference location x (landed sole centre or COM at rest)"),
     Column("ref_y", "float64", "m", "reference location y"),
 )
+#: Columns added after tables were first written, with the value that meant "not in use" then:
+#: a table without them reads as one with these values (no sensing, no second push).
+LATER_COLUMNS: dict[str, Any] = {
+    **{c.name: "" for c in BASE_COLUMNS if c.name.startswith("push2_") and c.dtype == "string"},
+    **{c.name: np.nan for c in BASE_COLUMNS if c.name.startswith("push2_") and c.dtype != "string"},
+    **{c.name: 0.0 for c in BASE_COLUMNS if c.name.startswith("state_")},
+}
+
+
 def columns(names: list[str] | tuple[str, ...] | None = None) -> tuple[Column, ...]:
     """The table's columns for the estimators ``names`` (default: the registered ones)."""
     ests = estimators.available() if names is None else names
@@ -459,6 +469,9 @@ def validate(df: pd.DataFrame) -> pd.DataFrame:
     """
     cols = columns(estimators_in(df.columns))
     by_name = {c.name for c in cols}
+    later = {k: v for k, v in LATER_COLUMNS.items() if k not in df.columns}
+    if later:  # a table written before these columns existed: they were not in use
+        df = df.assign(**{k: [v] * len(df) for k, v in later.items()})
     missing = [c.name for c in cols if c.name not in df.columns]
     if missing:
         raise ResultsSchemaError(f"results table is missing columns: {', '.join(missing)}")
@@ -489,6 +502,7 @@ def validate(df: pd.DataFrame) -> pd.DataFrame:
 def to_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
     """Rows (dicts keyed by column name) to a validated DataFrame sorted by ``index``."""
     keys: dict[str, None] = {}
+    rows = [{**LATER_COLUMNS, **r} for r in rows]  # rows written before those columns
     for r in rows:
         keys.update(dict.fromkeys(r))
     ests = estimators_in(keys) if rows else None

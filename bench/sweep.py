@@ -34,7 +34,7 @@ from estimators.errors import ConfigError
 
 from . import schema
 from .backends import check_backend, run_jobs
-from .config import SweepConfig
+from .config import LATER_FIELDS, SweepConfig
 
 __all__ = [
     "SweepResult",
@@ -228,6 +228,7 @@ def _prepare_out(out: Path, sweep: SweepConfig, fmt: str) -> dict[str, Any]:
     if path.exists():
         run = load_run(out)
         have = run.get("sweep", {})
+        have = {**{k: v for k, v in LATER_FIELDS.items() if k not in have}, **have}
         diff = _differences(have, wanted)
         if diff:
             shown = "; ".join(diff[:4]) + (f"; {len(diff) - 4} more" if len(diff) > 4 else "")

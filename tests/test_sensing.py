@@ -546,3 +546,34 @@ def test_the_sensing_perf_room_pairs_every_figure_with_mj_step() -> None:
     keys = {f.key for f in r.figures}
     assert keys == {"shadow_forward", "sense_delay", "sense_noise", "sense_centroidal"}
     assert all(math.isfinite(r.figure(k).ratio) and r.figure(k).ratio > 0 for k in keys)
+
+
+def test_a_table_written_before_the_new_columns_still_reads(tmp_path: Path, mini_path: str) -> None:
+    row = run_trial(_cfg(mini_path)).row
+    old = {k: v for k, v in row.items() if k not in schema.LATER_COLUMNS}
+    assert len(old) == len(row) - 22
+    df = schema.to_frame([old])
+    assert df["state_delay_s"].tolist() == [0.0] and df["push2_outcome"].tolist() == [""]
+    schema.write_table(df, tmp_path / "trials.parquet")
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(schema.read_table(tmp_path), schema.to_frame([row]))
+
+
+def test_a_sweep_written_before_sensing_resumes(tmp_path: Path, mini_path: str) -> None:
+    from bench.config import SweepConfig
+    from bench.sweep import run_sweep
+
+    sweep = SweepConfig(models=(mini_path,), controller_name="test_trial:standin",
+                        magnitudes=(60.0,), magnitude_unit="N", directions=(0.0,),
+                        push_duration=0.05, push_start=0.1, duration=0.4)  # fmt: skip
+    out = tmp_path / "r"
+    run_sweep(sweep, out, workers=1, progress=False)
+    run = json.loads((out / "run.json").read_text())
+    del run["sweep"]["sensing"], run["sweep"]["push2"]  # as an older pushbench wrote it
+    (out / "run.json").write_text(json.dumps(run))
+    again = run_sweep(sweep, out, workers=1, progress=False)
+    assert (again.n_run, again.n_skipped) == (0, 1)
+    with pytest.raises(Exception, match=r"sensing\.delay: 0\.0 there, 0\.01 now"):
+        run_sweep(dataclasses.replace(sweep, sensing=SensingConfig(delay=0.01)), out,
+                  workers=1, progress=False)  # fmt: skip
