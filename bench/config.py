@@ -26,6 +26,13 @@ loop's gain 5 1/s brings 0.3 m/s under 0.05 m/s in about 0.4 s, v_des saturated 
 recentring over a stepped polygon up to about 0.6 s more), and the 0.5 s rest hold: about 3 s,
 plus a margin for slow settling, so a robot that recovers is not cut off as ``unsettled``.
 
+A second push (:class:`Push2Config`, ``TrialConfig.push2``) is timed to the first push's end or
+to the first foot lift-off after the first push's start (read by the harness from the contacts);
+the trial is at rest only after both, and its default duration runs from the second push's
+earliest start. What the controller and the estimators see (``TrialConfig.sensing``,
+:class:`bench.sensing.SensingConfig`) is the true state now by default, or the state of a delay
+ago with seeded noise; the trial is scored on the true state either way.
+
 Why the pelvis is the default push body: it is the floating base and sits close to the whole-body
 COM on the humanoids here, so a push there goes mostly into linear momentum (what every estimator
 compared here models) and little into angular momentum; it is also the body the velocity push
