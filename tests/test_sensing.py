@@ -346,10 +346,13 @@ def test_second_push_after_the_first_starts_on_time(mini_path: str) -> None:
 
 
 def test_second_push_impulse_shows_in_the_momentum(mini_robot: Any) -> None:
-    """In zero gravity and in the air the momentum changes by F1 T1 + F2 T2 exactly as far as
-    the discrete integration goes: first order in dt, within 5e-3 of each impulse at dt = 1 ms
-    (measured about 2e-3 for one push in test_trial). Before the second push starts the
-    momentum is the first push's alone."""
+    """In zero gravity and in the air the momentum changes by F1 T1 + F2 T2 (internal forces
+    cancel) up to the discrete integration's error. Tolerance: with p = m J(q) v and
+    semi-implicit Euler, p_(k+1) - p_k = dt F + m (J(q_(k+1)) - J(q_k)) v_(k+1) - dt m Jdot v_k;
+    the two last terms cancel to first order, leaving O(dt) of m |Jdot v| (the internal motion's
+    share of the COM acceleration) per push: measured about 2e-3 of one impulse at dt = 1 ms
+    and shrinking linearly with dt (test_trial), so 5e-3 of each impulse. Before the second push
+    starts the momentum is the first push's alone."""
     m = mini_robot.model
     m.opt.gravity[:] = 0.0
     d = mini_robot.make_data("stand")
