@@ -964,6 +964,7 @@ class _Branch:
     sim: _Sim
     ctrl: Controller
     push: Push
+    push2: SecondPush | None
     rec: _Recorder
     watch: scoring.RestWatch
     t0: float
@@ -985,12 +986,11 @@ def _run(
     watch = scoring.RestWatch(scoring.REST_HOLD, t_from=push.t_end)
     k0 = 0
     if resume is not None:
-        k0, push, rec, watch, t0, t_settle = (
-            resume.k, resume.push, resume.rec, resume.watch, resume.t0, resume.t_settle
-        )
+        k0, push, push2, rec, watch = resume.k, resume.push, resume.push2, resume.rec, resume.watch
+        t0, t_settle = resume.t0, resume.t_settle
     for k in range(k0, n_phys):
         if k == pause_at:
-            return _Branch(k, sim, ctrl, push, rec, watch, t0, t_settle)
+            return _Branch(k, sim, ctrl, push, push2, rec, watch, t0, t_settle)
         push.before_step(d, k)
         if push2 is not None:
             push2.before_step(d, k)
