@@ -31,19 +31,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from .state import BalancePoint, CentroidalState
-
 __all__ = [
     "QUARTER_PI",
     "eq14",
+    "eq14_slope",
     "eq14_x",
     "no_step_distance",
     "safeguarded_newton",
     "segment_point",
     "solve_alpha",
     "step_branch",
+    "step_branch_slope",
     "turn_back_angle",
-    "unsupported_ground",
 ]
 
 QUARTER_PI = 0.25 * math.pi
@@ -389,32 +388,124 @@ def step_branch(
     return "step", math.asin(math.sqrt(x)), it
 
 
-def unsupported_ground(state: CentroidalState, name: str) -> BalancePoint | None:
-    """Return the flagged answer for a non-horizontal ground plane, or None on flat ground.
+def eq14_slope(
+    a: float, beta: float, e0: float, tc: float, p: float, qg: float
+) -> tuple[float, float]:
+    r"""Dimensionless residual of eq. (14) on one inclined plane, and ``df/dalpha``.
+
+    With the impact plane vertical and the ground's section in it a line at angle beta to the
+    horizontal (positive when S is uphill of A0), the chord A0 -> S of the rimless wheel makes
+    ``theta- = alpha - beta`` (leg A0 -> C from vertical at impact, positive when C is ahead of
+    A0) and ``theta+ = alpha + beta`` (C behind S after impact), signed. Then (``d = l sin``,
+    signed, in eq. 10)
+
+    .. math::
+
+        f = (1 - \cos\theta_+) + \psi^2 t_c (1 - 1/\eta_+)
+            - \zeta^2 (e_0 - t_c/\eta_- - \cos\theta_-),
+
+        \psi = \frac{1 - q_g \sin\theta_+ \sin\theta_-}{1 + q_g \sin^2\theta_-},\quad
+        \eta_\pm = 1 + q_g \sin^2\theta_\pm,\quad \zeta = 1 - 2 p \sin^2\alpha,
+
+    ``zeta`` unchanged (the legs still meet at 2 alpha, eq. 7). ``beta = 0`` is :func:`eq14`.
 
     Args:
-        state: The state.
-        name: The estimator name, for the message.
+        a: alpha [rad].
+        beta: The chord's angle above horizontal [rad].
+        e0: ``E0 / (m g l)``.
+        tc: ``T_C / (m g l)``.
+        p: ``m l^2 / I^omega``.
+        qg: ``m l^2 / I_C^gamma`` (ignored when ``tc == 0``).
 
     Returns:
-        None when the ground normal is (0, 0, 1) within 1e-12; otherwise a BalancePoint at G
-        with ``valid`` False and the reason.
+        ``(f, df/dalpha)`` in units of m g l.
 
     """
-    nx, ny, _ = state.ground_normal.tolist()
-    if abs(nx) <= 1e-12 and abs(ny) <= 1e-12:
-        return None
-    g = state.ground_projection
-    return BalancePoint(
-        point=g.copy(),
-        step_required=not state.hull.contains(g),
-        diagnostics={
-            "branch": "unsupported_ground",
-            "valid": False,
-            "reason": (
-                f"{name}: ground_normal {state.ground_normal.tolist()} is not horizontal ground "
-                "(0, 0, 1); sloped ground (estimators.md convention 8) is not implemented, "
-                "the point returned is G"
-            ),
-        },
-    )
+    tp, tm = a + beta, a - beta
+    sp_, cp_ = math.sin(tp), math.cos(tp)
+    sm, cm = math.sin(tm), math.cos(tm)
+    sa = math.sin(a)
+    s2a = math.sin(2.0 * a)
+    zeta = 1.0 - 2.0 * p * sa * sa
+    dzeta = -2.0 * p * s2a
+    if tc == 0.0:
+        r = e0 - cm
+        f = (1.0 - cp_) - zeta * zeta * r
+        return f, sp_ - 2.0 * zeta * dzeta * r - zeta * zeta * sm
+    eta_p = 1.0 + qg * sp_ * sp_
+    eta_m = 1.0 + qg * sm * sm
+    deta_p = 2.0 * qg * sp_ * cp_
+    deta_m = 2.0 * qg * sm * cm
+    num = 1.0 - qg * sp_ * sm
+    dnum = -qg * s2a  # d(sin tp sin tm)/da = sin(tp + tm)
+    psi = num / eta_m
+    dpsi = (dnum * eta_m - num * deta_m) / (eta_m * eta_m)
+    w = tc * (1.0 - 1.0 / eta_p)
+    dw = tc * deta_p / (eta_p * eta_p)
+    r = e0 - tc / eta_m - cm
+    dr = tc * deta_m / (eta_m * eta_m) + sm
+    f = (1.0 - cp_) + psi * psi * w - zeta * zeta * r
+    df = sp_ + 2.0 * psi * dpsi * w + psi * psi * dw - 2.0 * zeta * dzeta * r - zeta * zeta * dr
+    return f, df
+
+
+_SCAN = 16  # sub-intervals of the first-sign-change scan on a slope
+
+
+def step_branch_slope(
+    e0: float, tc: float, p: float, qg: float, theta0: float, far: bool, beta: float
+) -> tuple[str, float, int]:
+    """:func:`step_branch` on one inclined plane (``beta == 0`` calls it: the flat answer).
+
+    The admissible impact angles: the swing foot must not already be under the plane, so the
+    impact lies at or ahead of the current leg angle (signed ``theta_0s = +theta0`` on the far
+    side, ``-theta0`` on the near side): ``theta- >= theta_0s``; after the impact C must still
+    have to rise to the top over S, ``theta+ >= 0``; and ``alpha >= 0``. Hence
+    ``alpha in [max(0, theta_0s + beta, -beta), pi/4]``. Uphill (beta > 0) the impact may come
+    before C passes over A0 (``theta- < 0``); downhill the shortest step has ``theta+ = 0``.
+
+    Branches as :func:`step_branch`; ``"turn_back"`` is decided as on flat ground (C cannot
+    pass over A0: ``1 + tc - e0 > 0``, near side), ``"no_root_step_now"`` now also on the
+    near side uphill when even the earliest step the slope allows (the swing foot touching the
+    plane now) makes C fall back; its angle is that earliest alpha. The root is the first sign
+    change of :func:`eq14_slope` in a 16-interval scan, polished by safeguarded Newton.
+
+    Args:
+        e0: ``E0 / (m g l)``.
+        tc: ``T_C / (m g l)``.
+        p: ``m l^2 / I^omega``.
+        qg: ``m l^2 / I_C^gamma``.
+        theta0: Current leg angle from vertical in [rad] (unsigned).
+        far: True when C is already beyond the anchor along the step direction.
+        beta: The chord's angle above horizontal [rad] (``atan`` of the plane's rise along u).
+
+    Returns:
+        ``(branch, angle, iterations)`` as :func:`step_branch`.
+
+    """
+    if beta == 0.0:
+        return step_branch(e0, tc, p, qg, theta0, far)
+    if not far and 1.0 + tc - e0 > 0.0:
+        theta_star, it = turn_back_angle(e0, tc, qg, theta0)
+        return "turn_back", theta_star, it
+    ts0 = theta0 if far else -theta0
+    lo = max(0.0, ts0 + beta, -beta)
+    if lo >= QUARTER_PI:
+        return "no_root_beyond_leg_separation", QUARTER_PI, 0
+
+    def fun(a: float) -> tuple[float, float]:
+        return eq14_slope(a, beta, e0, tc, p, qg)
+
+    f_lo = fun(lo)[0]
+    if f_lo > 0.0:
+        return "no_root_step_now", lo, 1
+    a0, f0 = lo, f_lo
+    step = (QUARTER_PI - lo) / _SCAN
+    for i in range(1, _SCAN + 1):
+        a1 = QUARTER_PI if i == _SCAN else lo + i * step
+        f1 = fun(a1)[0]
+        if f1 >= 0.0:
+            root, it = safeguarded_newton(fun, a0, a1, f0, f1, 1e-14)
+            return "step", root, it + i + 1
+        a0, f0 = a1, f1
+    return "no_root_beyond_leg_separation", QUARTER_PI, _SCAN + 1

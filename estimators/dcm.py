@@ -8,6 +8,13 @@ with ``dz_vrp = h`` (the COM height) unless configured. The balance point is the
 projection of xi (along k); on flat ground with ``dz_vrp = h`` it is the ICP. Under the DCM
 dynamics ``cdot = -(C - xi)/b``, ``xidot = (xi - r_vrp)/b`` and ``r_ecmp = r_vrp - dz_vrp k``.
 A step is required iff the projection lies outside the support polygon.
+
+On an inclined plane (:mod:`estimators.plane`: gravity along -z) h is the vertical height of C
+above the plane, ``k = (0, 0, 1)`` and the balance point is the projection of xi *along
+gravity* onto the plane; with ``dz_vrp = h`` it equals the ICP on the plane (same horizontal
+coordinates ``C_h + b v_h``). Under the DCM dynamics with the eCMP on the plane,
+``C_z'' = s . C_h''`` (the COM moves parallel to the plane, s its gradient) holds exactly when
+``dz_vrp = h``. Margins are in-plane distances.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import numpy as np
 
 from .base import Estimator, register
 from .errors import ConfigError
+from .plane import Slope, is_flat
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["DCM"]
@@ -59,6 +67,8 @@ class DCM(Estimator):
 
     def estimate(self, state: CentroidalState) -> BalancePoint:
         """Return the ground projection of the DCM and whether it leaves the support."""
+        if not is_flat(state):
+            return self._on_slope(state)
         dz = state.height if self.dz_vrp is None else self.dz_vrp
         b = math.sqrt(dz / state.gravity)
         cx, cy, cz = state.com.tolist()
@@ -71,6 +81,21 @@ class DCM(Estimator):
         margin = state.hull.signed_distance((px, py))
         return BalancePoint(
             np.array([px, py, pz]),
+            margin < 0.0,
+            {"valid": True, "xi": np.array([xx, xy, xz]), "b": b, "dz_vrp": dz, "margin": margin},
+        )
+
+    def _on_slope(self, state: CentroidalState) -> BalancePoint:
+        """The DCM on an inclined plane: vertical h, xi projected along gravity onto the plane."""
+        plane = Slope.from_state(state)
+        cx, cy, cz = state.com.tolist()
+        vx, vy, vz = state.com_vel.tolist()
+        dz = plane.height(cx, cy, cz) if self.dz_vrp is None else self.dz_vrp
+        b = math.sqrt(dz / state.gravity)
+        xx, xy, xz = cx + b * vx, cy + b * vy, cz + b * vz
+        margin = plane.signed_distance(plane.polygon(state.hull), xx, xy)
+        return BalancePoint(
+            plane.lift(xx, xy),
             margin < 0.0,
             {"valid": True, "xi": np.array([xx, xy, xz]), "b": b, "dz_vrp": dz, "margin": margin},
         )

@@ -32,7 +32,16 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-__all__ = ["PlanarFPE", "fpe_cubic_coefficients", "fpe_residual", "solve_planar_fpe"]
+from ._pendulum import safeguarded_newton
+
+__all__ = [
+    "PlanarFPE",
+    "fpe_cubic_coefficients",
+    "fpe_residual",
+    "fpe_slope_residual",
+    "solve_planar_fpe",
+    "solve_planar_fpe_slope",
+]
 
 _T_MAX = 1e8  # tan(phi) beyond which no root is accepted (phi within 1e-8 rad of pi/2)
 
@@ -230,3 +239,133 @@ def solve_planar_fpe(
         )
     s1 = math.sqrt(1.0 + x * x)
     return PlanarFPE(math.atan(x), x, h * x, h * s1, fx, n_eval, True, "")
+
+
+def fpe_slope_residual(
+    t: float, j: float, height: float, v_u: float, v_k: float, w_n: float, gravity: float,
+    rise: float,
+) -> tuple[float, float]:  # fmt: skip
+    r"""Scaled FPE residual on an inclined plane, and its derivative, in ``t = d / h``.
+
+    The foot lands on the plane at horizontal distance ``d = h t`` from G along u, where the
+    plane rises by ``rise d`` (``rise`` = the plane's slope along u, positive uphill). C is then
+    ``h_F = h (1 - rise t)`` above the foot, the leg is ``l = h sqrt(q)``,
+    ``q = t^2 + (1 - rise t)^2``, the momentum about the foot is
+    ``m (j w_n + h v_u (1 - rise t) + h v_k t)`` and C must rise by ``l - h_F``:
+
+    .. math::
+
+        \tilde f(t) = \frac{(b + h (v_k - \sigma v_u) t)^2}{j + h^2 q}
+                      - \frac{2 g h t^2}{\sqrt{q} + 1 - \sigma t},
+        \quad b = j w_n + h v_u,
+
+    (``l - h_F = h t^2 / (sqrt(q) + 1 - rise t)``, no cancellation). With ``rise = 0`` it is
+    the flat-ground residual of :func:`solve_planar_fpe`.
+
+    Args:
+        t: Step over vertical COM height, ``d / h`` [-], with ``1 - rise t > 0``.
+        j: ``J / m`` [m^2].
+        height: Vertical COM height h above the plane at G [m].
+        v_u: Horizontal COM velocity along u [m/s].
+        v_k: Vertical COM velocity [m/s].
+        w_n: Angular velocity about n [rad/s].
+        gravity: g [m/s^2].
+        rise: Slope of the plane along u [-].
+
+    Returns:
+        ``(f, df/dt)`` in [m^2/s^2].
+
+    """
+    h, g, sg = height, gravity, rise
+    b = j * w_n + h * v_u
+    kap = h * (v_k - sg * v_u)
+    w = 1.0 - sg * t
+    q = t * t + w * w
+    dq = 2.0 * t - 2.0 * sg * w
+    num = b + kap * t
+    den = j + h * h * q
+    sq = math.sqrt(q)
+    den2 = sq + w
+    dden2 = 0.5 * dq / sq - sg
+    f = num * num / den - 2.0 * g * h * t * t / den2
+    df = (2.0 * num * kap * den - num * num * h * h * dq) / (den * den) - 2.0 * g * h * (
+        2.0 * t * den2 - t * t * dden2
+    ) / (den2 * den2)
+    return f, df
+
+
+def solve_planar_fpe_slope(
+    mass: float, inertia: float, height: float, v_u: float, v_k: float, w_n: float,
+    gravity: float, rise: float, *, xtol: float = 1e-14, max_iter: int = 100,
+) -> PlanarFPE:  # fmt: skip
+    """Solve the planar FPE with the foot landing on an inclined plane (3D FPE on a slope).
+
+    Assumption (stated for the 3D FPE on a slope): the swing foot lands *on the plane* along
+    the horizontal step direction u, i.e. in the vertical FPE plane through G, where the
+    plane's section is a line of slope ``rise``; everything else is the flat FPE (instant foot
+    placement, plastic impact about the foot, rest upright over it). ``rise == 0`` calls
+    :func:`solve_planar_fpe` (the flat answer, to the last bit).
+
+    The root is the first sign change of :func:`fpe_slope_residual` in ``t >= 0``: the
+    residual is ``>= 0`` at t = 0; downhill and on the level it tends to -inf, so a root
+    exists; uphill the foot cannot land above C (``t < 1 / rise``) and the search stops
+    there, ``valid`` False when the residual is still positive (the step needed would meet the
+    slope at or above the COM's height).
+
+    Args:
+        mass: m [kg], > 0.
+        inertia: Planar inertia J about C [kg m^2], >= 0.
+        height: Vertical COM height h above the plane at G [m], > 0.
+        v_u: Horizontal COM velocity toward the fall [m/s].
+        v_k: Vertical COM velocity [m/s].
+        w_n: Angular velocity about n = k x u [rad/s].
+        gravity: g [m/s^2].
+        rise: Slope of the plane along u [-] (positive uphill).
+        xtol: Tolerance on t [-].
+        max_iter: Iteration cap after bracketing.
+
+    Returns:
+        :class:`PlanarFPE` with ``phi`` the leg angle from vertical at impact
+        (``atan2(t, 1 - rise t)``), ``tan_phi`` = t (step over height, not tan(phi) on a
+        slope), ``step`` = h t the horizontal distance G -> F, ``leg_length`` = h sqrt(q).
+
+    """
+    if rise == 0.0:
+        return solve_planar_fpe(mass, inertia, height, v_u, v_k, w_n, gravity, xtol=xtol)
+    j = inertia / mass
+    h = height
+
+    def fun(t: float) -> tuple[float, float]:
+        return fpe_slope_residual(t, j, h, v_u, v_k, w_n, gravity, rise)
+
+    def answer(t: float, f: float, n: int, valid: bool, reason: str) -> PlanarFPE:
+        w = 1.0 - rise * t
+        return PlanarFPE(
+            math.atan2(t, w), t, h * t, h * math.sqrt(t * t + w * w), f, n, valid, reason
+        )
+
+    f0 = fun(0.0)[0]
+    if f0 <= 0.0:
+        return answer(0.0, 0.0, 1, True, "")
+    t_cap = 1.0 / rise if rise > 0.0 else _T_MAX
+    # Bracket: expand from 0.25 until f < 0 or the cap (the foot at C's height uphill).
+    lo, flo, t, n = 0.0, f0, 0.25, 1
+    while True:
+        if t >= t_cap:
+            t = t_cap * (1.0 - 1e-12) if rise > 0.0 else t_cap
+        f = fun(t)[0]
+        n += 1
+        if f < 0.0:
+            break
+        lo, flo = t, f
+        if t >= t_cap * (1.0 - 1e-12):
+            reason = (
+                f"no FPE root on the slope (rise {rise:.3g}): the residual is still positive "
+                "where the plane reaches the COM's height"
+                if rise > 0.0
+                else f"no FPE root below phi = pi/2 (f > 0 up to t = {t:.3g})"
+            )
+            return answer(t, f, n, False, reason)
+        t *= 2.0
+    x, its = safeguarded_newton(fun, lo, t, flo, f, xtol, max_iter)
+    return answer(x, fun(x)[0], n + its, True, "")

@@ -9,6 +9,13 @@
 5. Solve the planar FPE (:func:`estimators.fpe.solve_planar_fpe`) for phi and answer
    ``F = G + h tan(phi) u``; a step is required iff F lies outside the support polygon.
 
+On an inclined plane (:mod:`estimators.plane`) gravity stays -z: k = (0, 0, 1), G is the point
+of the plane vertically below C, h the vertical height, so the plane normal n and u stay
+horizontal. Assumption: the foot lands *on the plane* along u (in the vertical plane through G
+along u, whose section of the ground has slope ``rise = s . u``):
+:func:`estimators.fpe.solve_planar_fpe_slope` solves for the horizontal step ``d`` with C
+``h - rise d`` above the foot, and ``F = G + d u + rise d k``. Margins are in-plane distances.
+
 Scalar work on Python floats (the 3x3 solve by the adjugate): a few microseconds per estimate.
 """
 
@@ -19,7 +26,8 @@ import math
 import numpy as np
 
 from .base import Estimator, register
-from .fpe import solve_planar_fpe
+from .fpe import solve_planar_fpe, solve_planar_fpe_slope
+from .plane import Slope, is_flat
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["FPE3D"]
@@ -35,9 +43,11 @@ class FPE3D(Estimator):
     Diagnostics: ``valid``/``reason``, ``plane`` ("momentum", "velocity" when the horizontal
     momentum vanished and k x v_h was used, "rest"), ``plane_normal`` n (3,), ``direction`` u
     (3,), ``projection_error`` eps [-], ``H_G`` (3,) [kg m^2/s], ``phi`` [rad], ``leg_length``
-    [m], ``step_length`` |F - G| [m], ``inertia_plane`` J [kg m^2], ``w_n`` [rad/s], ``v_u``,
-    ``v_k`` [m/s], ``flipped`` (True when n was reversed so the body rotates toward u),
-    ``iterations`` of the root finder, ``margin`` signed distance of F to the support [m].
+    [m], ``step_length`` |F - G| [m] (horizontal on a slope), ``inertia_plane`` J [kg m^2],
+    ``w_n`` [rad/s], ``v_u``, ``v_k`` [m/s], ``flipped`` (True when n was reversed so the body
+    rotates toward u),
+    ``iterations`` of the root finder, ``margin`` signed distance of F to the support [m]
+    (in-plane); on a slope also ``rise`` (the plane's slope along u) and ``height`` (vertical).
     """
 
     name = "fpe3d"
@@ -45,13 +55,20 @@ class FPE3D(Estimator):
     def estimate(self, state: CentroidalState) -> BalancePoint:
         """Return the 3D FPE point of ``state`` and whether it leaves the support."""
         m = state.mass
-        h = state.height
-        kx, ky, kz = state.up.tolist()
         cx, cy, cz = state.com.tolist()
         vx, vy, vz = state.com_vel.tolist()
         hx, hy, hz = state.angular_momentum.tolist()
-        gx, gy, gz = state.ground_projection.tolist()
-        hull = state.hull
+        slope = None if is_flat(state) else Slope.from_state(state)
+        if slope is None:
+            h = state.height
+            kx, ky, kz = state.up.tolist()
+            gx, gy, gz = state.ground_projection.tolist()
+            hull = state.hull
+        else:  # gravity along -z: G vertically below C, h vertical (estimators.plane)
+            kx, ky, kz = 0.0, 0.0, 1.0
+            gx, gy, gz = slope.lift(cx, cy).tolist()
+            h = cz - gz
+            hull = slope.polygon(state.hull)
 
         # 1. H_G = H_C + r x (m v), r = C - G.
         rx, ry, rz = cx - gx, cy - gy, cz - gz
@@ -70,7 +87,7 @@ class FPE3D(Estimator):
         if nn <= _SPEED_EPS * m * h:
             wx, wy, wz = vx - vk * kx, vy - vk * ky, vz - vk * kz  # v_h
             if math.sqrt(wx * wx + wy * wy + wz * wz) <= _SPEED_EPS:
-                margin = hull.signed_distance((gx, gy))
+                margin = hull.signed_distance(_xy(slope, gx, gy))
                 return BalancePoint(
                     np.array([gx, gy, gz]),
                     margin < 0.0,
@@ -106,19 +123,31 @@ class FPE3D(Estimator):
             w_n, v_u = -w_n, -v_u
 
         # 5. Planar FPE and the foot point.
-        sol = solve_planar_fpe(m, J, h, v_u, vk, w_n, state.gravity)
-        s = sol.step
-        px, py, pz = gx + s * ux, gy + s * uy, gz + s * uz
-        margin = hull.signed_distance((px, py))
-        return BalancePoint(
-            np.array([px, py, pz]),
-            margin < 0.0,
-            {
-                "valid": sol.valid, "reason": sol.reason, "plane": plane,
-                "plane_normal": np.array([nx, ny, nz]), "direction": np.array([ux, uy, uz]),
-                "projection_error": eps, "H_G": np.array([Hx, Hy, Hz]),
-                "phi": sol.phi, "leg_length": sol.leg_length, "step_length": s,
-                "inertia_plane": J, "w_n": w_n, "v_u": v_u, "v_k": vk, "flipped": flipped,
-                "iterations": sol.iterations, "margin": margin,
-            },
-        )
+        if slope is None:
+            sol = solve_planar_fpe(m, J, h, v_u, vk, w_n, state.gravity)
+            s = sol.step
+            px, py, pz = gx + s * ux, gy + s * uy, gz + s * uz
+        else:
+            rise = slope.rise(ux, uy)
+            sol = solve_planar_fpe_slope(m, J, h, v_u, vk, w_n, state.gravity, rise)
+            s = sol.step  # horizontal; the point is lifted onto the plane
+            px, py = gx + s * ux, gy + s * uy
+            pz = slope.z(px, py)
+        margin = hull.signed_distance(_xy(slope, px, py))
+        diag: dict[str, object] = {
+            "valid": sol.valid, "reason": sol.reason, "plane": plane,
+            "plane_normal": np.array([nx, ny, nz]), "direction": np.array([ux, uy, uz]),
+            "projection_error": eps, "H_G": np.array([Hx, Hy, Hz]),
+            "phi": sol.phi, "leg_length": sol.leg_length, "step_length": s,
+            "inertia_plane": J, "w_n": w_n, "v_u": v_u, "v_k": vk, "flipped": flipped,
+            "iterations": sol.iterations, "margin": margin,
+        }  # fmt: skip
+        if slope is not None:
+            diag["rise"] = rise
+            diag["height"] = h
+        return BalancePoint(np.array([px, py, pz]), margin < 0.0, diag)
+
+
+def _xy(slope: Slope | None, x: float, y: float) -> tuple[float, float]:
+    """Coordinates of the ground point above (x, y) in the polygon's frame (chart on a slope)."""
+    return (x, y) if slope is None else slope.chart(x, y)

@@ -23,8 +23,18 @@ answer G, no step), ``"no_step"``, ``"step"``; like the SFPE, when C is already 
 u the impact angle is searched in ``[theta0, pi/4]`` (with ``zeta(pi/4) = 0`` a root always
 exists on the near side), and the flagged ``"no_root_step_now"`` (point ``A + 2 l sin(theta0)
 u``) and ``"no_root_beyond_leg_separation"`` (theta0 >= pi/4 on the far side; point at
-alpha = pi/4) carry ``valid`` False. ``"unsupported_ground"``: the ground plane is not
-horizontal (not implemented, answer G, ``valid`` False).
+alpha = pi/4) carry ``valid`` False.
+
+On an inclined plane (estimators.md convention 8, :mod:`estimators.plane`): gravity stays -z,
+so the plane of the model stays vertical (through C, along the horizontal ``v_h``). The
+orthogonal projection of the COP into that vertical plane is in general not on the ground
+(the plane may also slope across u); A is fixed as the ground point vertically below it,
+``A = lift(G_h + ((cop_h - G_h) . u) u)``, which is the orthogonal projection when the slope is
+along u. ``l = |C - A|`` and theta0 use the leg's real vertical extent ``C_z - A_z``; the impact
+follows the SFPE's slope case with ``I_C = 0``: ``theta- = alpha - beta``, ``theta+ = alpha +
+beta``, beta = atan of the plane's slope along u, ``F = A + 2 l sin(alpha) (cos(beta) u +
+sin(beta) k)`` (on the plane); no-step distances are horizontal, the point lifted onto the
+plane. ``"anchor_above_com"`` (``valid`` False, point G): A is not below C.
 """
 
 from __future__ import annotations
@@ -34,8 +44,8 @@ import math
 import numpy as np
 
 from . import _pendulum
-from ._pendulum import unsupported_ground
 from .base import Estimator, register
+from .plane import Slope, is_flat
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["GFPE"]
@@ -69,21 +79,19 @@ class GFPE(Estimator):
             The balance point; never raises for a constructed state.
 
         """
-        bad = unsupported_ground(state, self.name)
-        if bad is not None:
-            return bad
         m = state.mass
         g = state.gravity
         cx, cy, cz = state.com.tolist()
         vx, vy, vz = state.com_vel.tolist()
-        z0 = state.ground_point.tolist()[2]
+        slope = None if is_flat(state) else Slope.from_state(state)
+        z0 = state.ground_point.tolist()[2] if slope is None else slope.z(cx, cy)
         h = cz - z0
         cop = state.cop
 
         speed = math.hypot(vx, vy)
         if speed < _AT_REST:
             return BalancePoint(
-                point=np.array([cx, cy, z0]),
+                point=_lift(slope, cx, cy, z0),
                 step_required=False,
                 diagnostics={
                     "branch": "at_rest",
@@ -105,6 +113,20 @@ class GFPE(Estimator):
             cop_dist = abs((py - cy) * ux - (px - cx) * uy)
         ax = cx + s_a * ux
         ay = cy + s_a * uy
+        az = z0 if slope is None else slope.z(ax, ay)
+        if slope is not None:
+            h = cz - az  # the leg's vertical extent (C_z - A_z)
+            if h <= _TINY:
+                return BalancePoint(
+                    point=slope.lift(cx, cy),
+                    step_required=False,
+                    diagnostics={
+                        "branch": "anchor_above_com", "valid": False,
+                        "reason": f"gfpe: the anchor ({ax:.4g}, {ay:.4g}, {az:.4g}) is not "
+                        "below the COM; point is G",
+                        "anchor_source": source,
+                    },
+                )  # fmt: skip
 
         rho = abs(s_a)
         l2 = rho * rho + h * h
@@ -122,7 +144,7 @@ class GFPE(Estimator):
         diag: dict[str, object] = {
             "valid": True,
             "reason": "",
-            "anchor": np.array([ax, ay, z0]),
+            "anchor": np.array([ax, ay, az]),
             "anchor_source": source,
             "cop_plane_distance": cop_dist,
             "step_direction": np.array([ux, uy, 0.0]),
@@ -138,6 +160,9 @@ class GFPE(Estimator):
             "far_side": far,
             "iterations": 0,
         }
+        beta = 0.0 if slope is None else math.atan(slope.rise(ux, uy))
+        if slope is not None:
+            diag["beta"] = beta
 
         if e0 <= mgl:
             d_min = _pendulum.no_step_distance(l2, e0, m * g)
@@ -145,10 +170,12 @@ class GFPE(Estimator):
             diag["d_min"] = d_min
             px, py = _pendulum.segment_point(ax, ay, cx - ax, cy - ay, rho, d_min)
             return BalancePoint(
-                point=np.array([px, py, z0]), step_required=False, diagnostics=diag
+                point=_lift(slope, px, py, z0), step_required=False, diagnostics=diag
             )
 
-        branch, alpha, its = _pendulum.step_branch(e0 / mgl, 0.0, 1.0, 0.0, theta0, far)
+        branch, alpha, its = _pendulum.step_branch_slope(
+            e0 / mgl, 0.0, 1.0, 0.0, theta0, far, beta
+        )
         diag["branch"] = branch
         diag["iterations"] = its
         diag["alpha"] = alpha
@@ -159,6 +186,10 @@ class GFPE(Estimator):
                 "gfpe: C is beyond the anchor and the impact equation is positive at "
                 "alpha = theta0: even a step now makes the model fall back; point is the "
                 "alpha = theta0 step (an upper bound)"
+                if slope is None
+                else "gfpe: the impact equation is positive at the earliest step the slope "
+                f"allows (alpha = {alpha:.4g} rad, beta = {beta:.4g} rad): even a step now "
+                "makes the model fall back; point is that step (an upper bound)"
             )
         elif branch == "no_root_beyond_leg_separation":
             diag["valid"] = False
@@ -167,6 +198,14 @@ class GFPE(Estimator):
                 "separation pi/2; point is the alpha = pi/4 step"
             )
         d = 2.0 * ll * math.sin(alpha)
-        return BalancePoint(
-            point=np.array([ax + d * ux, ay + d * uy, z0]), step_required=True, diagnostics=diag
-        )
+        if slope is None:
+            point = np.array([ax + d * ux, ay + d * uy, z0])
+        else:  # the chord at beta: horizontal d cos(beta), on the plane
+            dh = d * math.cos(beta)
+            point = slope.lift(ax + dh * ux, ay + dh * uy)
+        return BalancePoint(point=point, step_required=True, diagnostics=diag)
+
+
+def _lift(slope: Slope | None, x: float, y: float, z0: float) -> np.ndarray:
+    """The ground point above (x, y): at ``z0`` on flat ground, on the plane on a slope."""
+    return np.array([x, y, z0]) if slope is None else slope.lift(x, y)

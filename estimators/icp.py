@@ -6,6 +6,15 @@ r"""Instantaneous capture point (Pratt et al. 2006) on the linear inverted pendu
 
 with G the ground projection of the COM, h its height and v_h the horizontal (orthogonal to k)
 part of the COM velocity. A step is required iff the ICP lies outside the support polygon.
+
+On an inclined plane (:mod:`estimators.plane`: gravity along -z, G the point of the plane
+vertically below C, h the vertical height ``C_z - z(C_x, C_y)``, v_h the (x, y) velocity) the
+ICP is the same formula, lifted vertically onto the plane. This is the LIPM on the plane: a
+point mass whose COM moves parallel to the plane, pushed along ``C - p`` from a COP p on the
+plane, has ``m C'' = lambda (C - p) - m g k`` with ``C_z - p_z = s . (C_h - p_h) + h`` (s the
+plane's gradient), and ``C_z'' = s . C_h''`` gives ``lambda / m = g / h`` exactly, so
+``C_h'' = (g / h) (C_h - p_h)``: the flat LIPM in the horizontal coordinates with the
+*vertical* height. Margins are in-plane distances.
 """
 
 from __future__ import annotations
@@ -15,6 +24,7 @@ import math
 import numpy as np
 
 from .base import Estimator, register
+from .plane import Slope, is_flat
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["ICP"]
@@ -32,6 +42,8 @@ class ICP(Estimator):
 
     def estimate(self, state: CentroidalState) -> BalancePoint:
         """Return the ICP of ``state`` (on the ground plane) and whether it leaves the support."""
+        if not is_flat(state):
+            return _icp_on_slope(state)
         h = state.height
         omega0 = math.sqrt(state.gravity / h)
         kx, ky, kz = state.up.tolist()
@@ -48,3 +60,21 @@ class ICP(Estimator):
             margin < 0.0,
             {"valid": True, "omega0": omega0, "margin": margin},
         )
+
+
+def _icp_on_slope(state: CentroidalState) -> BalancePoint:
+    """The ICP on an inclined plane (module docstring): vertical h, lifted onto the plane."""
+    plane = Slope.from_state(state)
+    cx, cy, cz = state.com.tolist()
+    vx, vy, _ = state.com_vel.tolist()
+    h = plane.height(cx, cy, cz)
+    omega0 = math.sqrt(state.gravity / h)
+    inv = 1.0 / omega0
+    px = cx + vx * inv
+    py = cy + vy * inv
+    margin = plane.signed_distance(plane.polygon(state.hull), px, py)
+    return BalancePoint(
+        plane.lift(px, py),
+        margin < 0.0,
+        {"valid": True, "omega0": omega0, "margin": margin, "height": h},
+    )

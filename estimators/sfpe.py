@@ -58,8 +58,8 @@ import math
 import numpy as np
 
 from . import _pendulum
-from ._pendulum import unsupported_ground
 from .base import Estimator, register
+from .plane import Slope, is_flat
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["SFPE"]
@@ -97,16 +97,18 @@ class SFPE(Estimator):
             for the flagged branches).
 
         """
-        bad = unsupported_ground(state, self.name)
-        if bad is not None:
-            return bad
         m = state.mass
         g = state.gravity
         cx, cy, cz = state.com.tolist()
         vx, vy, vz = state.com_vel.tolist()
-        z0 = state.ground_point.tolist()[2]
+        slope = None if is_flat(state) else Slope.from_state(state)
+        if slope is None:
+            z0 = state.ground_point.tolist()[2]
+            hull = state.hull
+        else:  # convention 8: gravity along -z, h vertical, SP in the plane (in-plane chart)
+            z0 = slope.z(cx, cy)
+            hull = slope.polygon(state.hull)
         h = cz - z0
-        hull = state.hull
 
         # Convention 1: DCM and its ground projection.
         b = math.sqrt(h / g)
@@ -115,7 +117,10 @@ class SFPE(Estimator):
         xix = cx + dxi_x
         xiy = cy + dxi_y
         edges = hull._edges  # cached (x0, y0, x1, y1) floats of the CCW hull
-        g_inside = _inside(edges, cx, cy)
+        # polygon-frame coordinates of G and xi_g (the horizontal ones on flat ground)
+        gq = (cx, cy) if slope is None else slope.chart(cx, cy)
+        xq = (xix, xiy) if slope is None else slope.chart(xix, xiy)
+        g_inside = _inside(edges, *gq)
         dxi = math.hypot(dxi_x, dxi_y)
         if dxi < _AT_REST:
             return BalancePoint(
@@ -125,37 +130,43 @@ class SFPE(Estimator):
                     "branch": "at_rest",
                     "valid": True,
                     "reason": "",
-                    "dcm_ground": np.array([xix, xiy, z0]),
+                    "dcm_ground": _lift(slope, xix, xiy, z0),
                     "g_inside_sp": g_inside,
                 },
             )
 
         # Convention 2 and 4: anchor A0 and step direction u.
-        xi_inside = _inside(edges, xix, xiy)
+        xi_inside = _inside(edges, *xq)
         ux = dxi_x / dxi
         uy = dxi_y / dxi
         anchor = None
         if xi_inside:
-            anchor = hull.ray_exit((cx, cy), (ux, uy))
+            uq = (ux, uy) if slope is None else slope.chart_vector(ux, uy)
+            anchor = hull.ray_exit(gq, uq)
         if anchor is None:
-            anchor = hull.closest_boundary_point((xix, xiy))
-            ax, ay = anchor.tolist()
+            anchor = hull.closest_boundary_point(xq)
+            ax, ay = _unchart(slope, *anchor.tolist())
             wx, wy = xix - ax, xiy - ay
             wn = math.hypot(wx, wy)
             if wn > _TINY:
                 ux, uy = wx / wn, wy / wn
         else:
-            ax, ay = anchor.tolist()
+            ax, ay = _unchart(slope, *anchor.tolist())
+        # the anchor's height; the leg's vertical extent (h on flat ground)
+        az = z0 if slope is None else slope.z(ax, ay)
+        hz = cz - az
+        if hz <= _TINY:
+            return _anchor_above_com(slope, cx, cy, z0, ax, ay, az, g_inside)
 
         # Convention 3: spherical coordinates about A0.
         rx = cx - ax
         ry = cy - ay
         rho = math.hypot(rx, ry)
-        l2 = rho * rho + h * h
+        l2 = rho * rho + hz * hz
         ll = math.sqrt(l2)
-        cos0 = h / ll
+        cos0 = hz / ll
         sin0 = rho / ll
-        theta0 = math.atan2(rho, h)
+        theta0 = math.atan2(rho, hz)
         if rho > _TINY:
             erx, ery = rx / rho, ry / rho
         else:
@@ -178,14 +189,16 @@ class SFPE(Estimator):
         k0 = i_g0 * gamma
         t_c = k0 * k0 / (2.0 * ic_g)
         far = rx * ux + ry * uy > _TINY
+        # convention 8: the chord A0 -> S lies on the plane's section by the impact plane
+        beta = 0.0 if slope is None else math.atan(slope.rise(ux, uy))
 
         diag: dict[str, object] = {
             "valid": True,
             "reason": "",
-            "anchor": np.array([ax, ay, z0]),
+            "anchor": np.array([ax, ay, az]),
             "step_direction": np.array([ux, uy, 0.0]),
             "plane_normal": np.array([nx, ny, 0.0]),
-            "dcm_ground": np.array([xix, xiy, z0]),
+            "dcm_ground": _lift(slope, xix, xiy, z0),
             "leg_length": ll,
             "theta0": theta0,
             "omega": omega,
@@ -205,49 +218,64 @@ class SFPE(Estimator):
             "xi_inside_sp": xi_inside,
             "iterations": 0,
         }
+        if slope is not None:
+            diag["beta"] = beta
+            diag["height"] = h
 
         if not far and e0 <= mgl:
             # Convention 6: no step; closest approach to A0 with the CMP held at A0.
             d_min = _pendulum.no_step_distance(l2, e0, m * g)
             diag["branch"] = "no_step"
             diag["d_min"] = d_min
-            return _on_segment(ax, ay, rx, ry, rho, d_min, z0, not g_inside, diag)
+            return _on_segment(ax, ay, rx, ry, rho, d_min, slope, z0, not g_inside, diag)
 
         qg = ml2 / ic_g
-        branch, angle, its = _pendulum.step_branch(
-            e0 / mgl, t_c / mgl, ml2 / i_w, qg, theta0, far
+        branch, angle, its = _pendulum.step_branch_slope(
+            e0 / mgl, t_c / mgl, ml2 / i_w, qg, theta0, far, beta
         )
         diag["branch"] = branch
         diag["iterations"] = its
         if branch == "turn_back":
             diag["theta_star"] = angle
             return _on_segment(
-                ax, ay, rx, ry, rho, ll * math.sin(angle), z0, not g_inside, diag
+                ax, ay, rx, ry, rho, ll * math.sin(angle), slope, z0, not g_inside, diag
             )
 
         s = math.sin(angle)
         s2 = s * s
         diag["alpha"] = angle
         diag["zeta"] = 1.0 - 2.0 * (ml2 / i_w) * s2
-        diag["psi"] = (1.0 - qg * s2) / (1.0 + qg * s2)
+        if slope is None:
+            diag["psi"] = (1.0 - qg * s2) / (1.0 + qg * s2)
+        else:  # eq. (10) with d+ d- = l^2 sin(theta+) sin(theta-)
+            sm = math.sin(angle - beta)
+            diag["psi"] = (1.0 - qg * math.sin(angle + beta) * sm) / (1.0 + qg * sm * sm)
         if branch == "no_root_beyond_leg_separation":
             diag["valid"] = False
             diag["reason"] = (
                 "sfpe: eq. (14) has no root for alpha in (0, pi/4]: the step needed is beyond "
                 "the model's leg separation pi/2; point is the alpha = pi/4 step (a lower bound)"
             )
-        elif branch == "no_root_step_now":
+        elif branch == "no_root_step_now" and slope is None:
             diag["valid"] = False
             diag["reason"] = (
                 "sfpe: C is beyond A0 and eq. (14) is positive at alpha = theta0: even a step "
                 "now makes the model fall back; point is the alpha = theta0 step (an upper bound)"
             )
+        elif branch == "no_root_step_now":
+            diag["valid"] = False
+            diag["reason"] = (
+                "sfpe: eq. (14) is positive at the earliest step the slope allows (the swing "
+                f"foot touching the plane now, alpha = {angle:.4g} rad, beta = {beta:.4g} rad): "
+                "even a step now makes the model fall back; point is that step (an upper bound)"
+            )
         d = 2.0 * ll * s
-        return BalancePoint(
-            point=np.array([ax + d * ux, ay + d * uy, z0]),
-            step_required=True,
-            diagnostics=diag,
-        )
+        if slope is None:
+            point = np.array([ax + d * ux, ay + d * uy, z0])
+        else:  # S = A0 + 2 l sin(alpha) (cos(beta) u + sin(beta) k), on the plane
+            dh = d * math.cos(beta)
+            point = slope.lift(ax + dh * ux, ay + dh * uy)
+        return BalancePoint(point=point, step_required=True, diagnostics=diag)
 
 
 def _inside(edges: list[tuple[float, float, float, float]], px: float, py: float) -> bool:
@@ -268,12 +296,48 @@ def _on_segment(
     ry: float,
     rho: float,
     dist: float,
+    slope: Slope | None,
     z0: float,
     step_required: bool,
     diag: dict[str, object],
 ) -> BalancePoint:
-    """Return the point at ``dist`` [m] from A0 on the segment A0 -> G (``(rx, ry) = G - A0``)."""
+    """Return the point at ``dist`` [m] from A0 on the segment A0 -> G (``(rx, ry) = G - A0``).
+
+    ``dist`` is horizontal (where G comes closest to A0); on a slope the point is lifted onto
+    the plane (``z0`` is used on flat ground only).
+    """
     px, py = _pendulum.segment_point(ax, ay, rx, ry, rho, dist)
     return BalancePoint(
-        point=np.array([px, py, z0]), step_required=step_required, diagnostics=diag
+        point=_lift(slope, px, py, z0), step_required=step_required, diagnostics=diag
+    )
+
+
+def _lift(slope: Slope | None, x: float, y: float, z0: float) -> np.ndarray:
+    """The ground point above (x, y): at ``z0`` on flat ground, on the plane on a slope."""
+    return np.array([x, y, z0]) if slope is None else slope.lift(x, y)
+
+
+def _unchart(slope: Slope | None, qx: float, qy: float) -> tuple[float, float]:
+    """Horizontal coordinates of a polygon-frame point (identity on flat ground)."""
+    return (qx, qy) if slope is None else slope.unchart(qx, qy)
+
+
+def _anchor_above_com(
+    slope: Slope | None, cx: float, cy: float, z0: float, ax: float, ay: float, az: float,
+    g_inside: bool,
+) -> BalancePoint:  # fmt: skip
+    """The flagged answer when the anchor is not below C (a steep slope far from C)."""
+    return BalancePoint(
+        point=_lift(slope, cx, cy, z0),
+        step_required=not g_inside,
+        diagnostics={
+            "branch": "anchor_above_com",
+            "valid": False,
+            "reason": (
+                f"sfpe: the anchor A0 ({ax:.4g}, {ay:.4g}, {az:.4g}) is not below the COM: "
+                "no inverted pendulum about it; point is G"
+            ),
+            "anchor": np.array([ax, ay, az]),
+            "g_inside_sp": g_inside,
+        },
     )

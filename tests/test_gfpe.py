@@ -223,7 +223,9 @@ def test_oblique_velocity_plane_and_projection():
     assert d["cop_plane_distance"] == pytest.approx(abs(off @ [-u[1], u[0], 0.0]), abs=1e-15)
 
 
-def test_sloped_ground_is_rejected_with_a_diagnostic():
+def test_sloped_ground_is_answered_on_the_plane():
+    # issue 14: convention 8 is implemented (tests/test_slope_estimators.py checks it)
     state = make_state((0.02, 0.0, H), (0.5, 0.0, 0.0), ground_normal=np.array([0.0, 0.1, 1.0]))
     bp = gfpe(state)
-    assert not bp.valid and bp.diagnostics["branch"] == "unsupported_ground"
+    assert bp.valid and bp.diagnostics["branch"] != "unsupported_ground"
+    assert bp.point[2] == pytest.approx(state.ground_z(bp.point[:2]), abs=1e-12)

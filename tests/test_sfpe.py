@@ -556,13 +556,13 @@ def test_g_outside_sp_requires_step_even_on_near_side():
     assert d["branch"] == "no_step" and bp.step_required
 
 
-def test_sloped_ground_is_rejected_with_a_diagnostic():
+def test_sloped_ground_is_answered_on_the_plane():
+    # issue 14: convention 8 is implemented (tests/test_slope_estimators.py checks it)
     n = np.array([0.1, 0.0, 1.0])
     state = make_state((0.02, 0.0, H), (0.5, 0.0, 0.0), ground_normal=n)
     bp = sfpe(state)
-    assert not bp.valid
-    assert bp.diagnostics["branch"] == "unsupported_ground"
-    assert "convention 8" in bp.diagnostics["reason"]
+    assert bp.valid and bp.diagnostics["branch"] == "step"
+    assert bp.point[2] == pytest.approx(state.ground_z(bp.point[:2]), abs=1e-12)
 
 
 def test_raised_flat_ground_is_a_translation():
