@@ -64,7 +64,7 @@ class GFPE(Estimator):
     the plane; nan without COP), ``step_direction`` u (3,), ``plane_normal`` (3,),
     ``leg_length`` [m], ``theta0`` [rad], ``omega`` [rad/s], ``alpha`` [rad] (nan when no step),
     ``d_min`` [m] (no-step only), ``E0``, ``mgl`` [J], ``zeta`` (``cos 2 alpha``), ``far_side``,
-    ``iterations``.
+    ``iterations``; on a slope also ``beta`` [rad].
     """
 
     name = "gfpe"
@@ -73,7 +73,7 @@ class GFPE(Estimator):
         """Return the GFPE point of ``state``.
 
         Args:
-            state: The centroidal state (flat ground expected).
+            state: The centroidal state (flat or one inclined ground plane).
 
         Returns:
             The balance point; never raises for a constructed state.

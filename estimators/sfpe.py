@@ -1,6 +1,6 @@
-"""SFPE: the spherical foot placement estimator (DeHart, Gorbet, Kulic), flat ground.
+"""SFPE: the spherical foot placement estimator (DeHart, Gorbet, Kulic), flat or inclined ground.
 
-Implements Section II of the source paper with the conventions 1-7b of
+Implements Section II of the source paper with the conventions 1-8 of
 ``shared/reference/estimators.md``. The model: a rigid body (mass m, planar inertias
 ``I_C^omega`` about the impact-plane normal and ``I_C^gamma`` about the vertical) on a
 massless leg of constant length l, rotating spherically about the anchor foot A0 on the
@@ -26,9 +26,35 @@ Branches (``diagnostics["branch"]``):
   model fall back over A0, so no future step brings it to rest exactly above S. The point
   returned is the step-now point ``A0 + 2 l sin(theta0) u`` (the shortest step the model can
   still take, an upper bound of the step needed), ``step_required`` True.
-* ``"unsupported_ground"`` (``valid`` False): the ground plane is not horizontal. Convention
-  8 (sloped ground) is not implemented; the point returned is G, ``step_required`` is
-  whether G lies outside the support polygon.
+* ``"anchor_above_com"`` (``valid`` False, slopes only): A0 is not below C (a steep plane
+  with the support far uphill); no pendulum about it, the point is G.
+
+One inclined plane (convention 8; the geometry of :mod:`estimators.plane`): gravity stays -z,
+so the impact plane stays vertical (through A0 along the horizontal u) and theta, U = m g l
+cos(theta) and gamma refer to the vertical; h (convention 1) is C's vertical height, xi_g the
+vertical projection of xi onto the plane, A0 chosen in the plane's own metric, l = |C - A0|
+and theta0 from the real vector C - A0 (``C_z - A0_z`` replaces h). The plane's section by
+the impact plane is a line at ``beta = atan(s . u)`` (s the plane's gradient): for one plane
+beta does not depend on alpha (the paper's beta(alpha) is for piecewise planes). The rimless
+wheel's chord A0 -> S has length ``2 l sin(alpha)`` and lies on that line, so (paper Fig. 5)
+``theta- = alpha - beta`` (leg A0 -> C at impact, signed, positive ahead of A0) and
+``theta+ = alpha + beta`` (C behind S just after), and eq. (14) becomes
+``E* - psi^2 T_C / eta(theta+) - m g l cos(theta+) = zeta^2 (E0 - T_C / eta(theta-) - m g l
+cos(theta-))`` with ``psi = (I_C^gamma - m l^2 sin(theta+) sin(theta-)) / I^gamma(theta-)``
+(eq. 10, ``d = l sin`` signed) and zeta unchanged (the legs still meet at 2 alpha, eq. 7).
+``S = A0 + 2 l sin(alpha) (cos(beta) u + sin(beta) k)``, on the plane. Choices fixed here
+where the paper is silent: the admissible alphas are those whose impact is still ahead,
+``theta- >= `` the current signed angle (else the swing foot would already be under the
+plane), with ``theta+ >= 0`` (C must still rise to the top over S) and ``alpha >= 0``; the
+root is the first sign change above that bound (:func:`estimators._pendulum.step_branch_slope`).
+Uphill the impact may come before C passes A0 (``theta- < 0``), and when even the earliest
+admissible step (the swing foot touching the plane now) is too long the answer is the flagged
+``"no_root_step_now"`` on the near side too: the equal-leg rimless wheel cannot take the short
+uphill step (e.g. C 6 cm behind the toe, 10 deg uphill, 0.45 m/s). Downhill the plastic impact
+is the model's only loss, so at ``E0 -> m g l+`` the step does not shrink to zero: alpha ->
+0.42 rad at 5 deg and 0.52 rad at 10 deg (p = 0.99, gamma = 0), a jump from the no-step
+point. The no-step and turn-back distances (conventions 6, 7b) are horizontal (where G comes
+closest to A0) and the point is lifted onto the plane.
 
 Choices this module makes where estimators.md leaves room (documented, tested):
 
@@ -80,7 +106,8 @@ class SFPE(Estimator):
     ``theta0`` [rad], ``omega`` [rad/s], ``gamma`` [rad/s], ``alpha`` [rad] (nan unless a
     stepping branch), ``theta_star`` [rad] (turn-back only), ``d_min`` [m] (no-step only),
     ``E0``, ``mgl``, ``T_C`` [J], ``I_C_omega``, ``I_C_gamma`` [kg m^2], ``zeta``, ``psi`` (at
-    alpha), ``far_side``, ``g_inside_sp``, ``xi_inside_sp`` (bool), ``iterations`` (int).
+    alpha), ``far_side``, ``g_inside_sp``, ``xi_inside_sp`` (bool), ``iterations`` (int); on a
+    slope also ``beta`` [rad] and ``height`` (vertical h) [m].
     See the module docstring for the branches and the point returned in each.
     """
 
@@ -90,7 +117,7 @@ class SFPE(Estimator):
         """Return the SFPE point of ``state``.
 
         Args:
-            state: The centroidal state (flat ground expected).
+            state: The centroidal state (flat or one inclined ground plane).
 
         Returns:
             The balance point; never raises for a constructed state (see the module docstring
