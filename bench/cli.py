@@ -279,6 +279,8 @@ def _add_trial_options(p: argparse.ArgumentParser, sweep: bool) -> None:
             "--fall-height",
             "fall when the pelvis is below this fraction of its keyframe height",
         ),
+        ("--slope", "floor slope [deg] in [0, 20]; the keyframe is posed on it (0 = level)"),
+        ("--slope-direction", "azimuth of the uphill direction [deg] in [0, 360), 0 = +x"),
     )
 
 
@@ -744,7 +746,8 @@ def sweep_from_args(a: argparse.Namespace) -> SweepConfig:
         magnitude_unit=unit,
         **{k: getattr(a, k) for k in (*_PUSH_FIELDS, "timestep", "control_rate", "duration",
                                       "settle_max", "perturbation", "fall_height",
-                                      "hold_upper_body", "feet", "base")},
+                                      "hold_upper_body", "feet", "base", "slope",
+                                      "slope_direction")},
         **_controller_args(a),
     )  # fmt: skip
 

@@ -99,6 +99,8 @@ SIM_FIELDS = (
     "hold_upper_body",
     "feet",
     "base",
+    "slope",
+    "slope_direction",
 )
 #: Fields of the trial that the controller's own settings mirror (set once, at the top).
 _MIRRORED = ("estimator", "policy", "stepping", "hold_upper_body")
@@ -193,6 +195,18 @@ def _controller_name(value: Any) -> str:
             )
         return spec
     return _choice("controller_name", spec, available_controllers())
+
+
+def _slope(field_name: str, value: Any, lo: float, hi: float, closed_hi: bool) -> float:
+    """A slope angle [deg] in ``[lo, hi]`` (``[lo, hi)`` unless ``closed_hi``)."""
+    shown = f"[{lo:g}, {hi:g}{']' if closed_hi else ')'} deg"
+    try:
+        val = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{field_name}: expected a number in {shown}, got {value!r}") from None
+    if not (math.isfinite(val) and lo <= val and (val <= hi if closed_hi else val < hi)):
+        raise ConfigError(f"{field_name}: must be in {shown}, got {value!r}")
+    return val
 
 
 def _feet(value: Any) -> tuple[str, str] | None:
@@ -490,6 +504,11 @@ class TrialConfig:
         plugins: Modules imported before anything is validated (they may register
             estimators and controllers); see :mod:`bench.plugins`.
         hold_upper_body: Hold back, neck and arms at the keyframe (the source paper's setting).
+        slope: Floor slope in [deg], in ``[0, 20]`` (``models.MAX_SLOPE_DEG``); 0 = level. The
+            floor is tilted and the keyframes posed on it (feet flat on the slope, pelvis
+            upright, COM where it was), then settled under the controller as on level ground.
+        slope_direction: Azimuth of the uphill direction in [deg], in ``[0, 360)``, 0 = +x
+            (the push direction's convention: a push at ``slope_direction`` is uphill).
         feet: ``(LEFT_BODY, RIGHT_BODY)`` of an MJCF model whose feet the loader does not find
             by name; None: found by the loader.
         base: Floating-base body of an MJCF model when detection fails; None: the only body
@@ -516,11 +535,16 @@ class TrialConfig:
     hold_upper_body: bool = False
     feet: tuple[str, str] | None = None
     base: str | None = None
+    slope: float = 0.0
+    slope_direction: float = 0.0
 
     def __post_init__(self) -> None:
         put = object.__setattr__
         put(self, "plugins", _plugins(self.plugins))  # first: they may register names
         put(self, "model", _model("model", self.model))
+        put(self, "slope", _slope("slope", self.slope, 0.0, models.MAX_SLOPE_DEG, True))
+        put(self, "slope_direction", _slope("slope_direction", self.slope_direction, 0.0,
+                                            360.0, False))  # fmt: skip
         put(self, "feet", _feet(self.feet))
         put(self, "base", _base(self.base))
         put(self, "hold_upper_body", bool(self.hold_upper_body))
@@ -582,12 +606,16 @@ class TrialConfig:
         return max(1, round(1.0 / (self.control_rate * self.timestep)))
 
     def load_robot(self) -> models.Robot:
-        """The trial's robot: ``models.load(model, feet=feet, base=base)``.
+        """The trial's robot: ``models.load(model, feet=feet, base=base)``, on its floor.
+
+        With ``slope > 0`` the floor is tilted and the keyframes posed on it
+        (:func:`models.tilt_floor`).
 
         Raises:
             ModelError: the model cannot be loaded (one line naming the cause).
         """
-        return models.load(self.model, feet=self.feet, base=self.base)
+        robot = models.load(self.model, feet=self.feet, base=self.base)
+        return models.tilt_floor(robot, self.slope, self.slope_direction)
 
     def resolved(self, model_timestep: float) -> TrialConfig:
         """This trial with its timestep fixed: its own, or ``model_timestep`` [s] when None.
@@ -618,8 +646,16 @@ class TrialConfig:
 
     @property
     def trial_id(self) -> str:
-        """Stable 16-hex-digit id: a hash of the canonical JSON of the configuration."""
-        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        """Stable 16-hex-digit id: a hash of the canonical JSON of the configuration.
+
+        ``slope`` and ``slope_direction`` enter only when non-zero, so that a level-floor trial
+        keeps the id it had before slopes existed (its stored rows still resume).
+        """
+        d = self.to_dict()
+        for key in ("slope", "slope_direction"):  # level floor: the ids of before slopes
+            if d[key] == 0.0:
+                del d[key]
+        text = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
@@ -724,6 +760,8 @@ class SweepConfig:
     hold_upper_body: bool = TrialConfig.hold_upper_body
     feet: tuple[str, str] | None = None
     base: str | None = None
+    slope: float = TrialConfig.slope
+    slope_direction: float = TrialConfig.slope_direction
 
     def __post_init__(self) -> None:
         put = object.__setattr__

@@ -197,6 +197,14 @@ BASE_COLUMNS: tuple[Column, ...] = (
         "cap on the settling from the keyframe before the clock starts (0: none)",
         nullable=False,
     ),
+    Column("slope_deg", "float64", "deg", "floor slope (0: level)", nullable=False),
+    Column(
+        "slope_direction_deg",
+        "float64",
+        "deg",
+        "azimuth of the floor's uphill direction (0 = +x; a push at this direction is uphill)",
+        nullable=False,
+    ),
     Column("mass_kg", "float64", "kg", "total robot mass"),
     Column("push_force_n", "float64", "N", "force applied (0 for velocity pushes)"),
     Column(

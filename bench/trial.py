@@ -64,6 +64,7 @@ import models
 from controllers import Command, Controller, ControllerFactory
 from estimators import BalancePoint, CentroidalState
 from estimators.errors import ConfigError, ControllerError, PushbenchError
+from estimators.plane import Slope, is_flat
 from models.state import StateExtractor
 
 from . import scoring
@@ -126,7 +127,7 @@ class Series:
     valid: dict[str, np.ndarray]  # name -> (n,) bool, False where the point was flagged
     feet: np.ndarray  # (n, 2, 3) [m] sole centres (left, right) (zeros unless recorded)
     corners: np.ndarray  # (n, 2, 4, 3) [m] sole corners (toe-l, toe-r, heel-r, heel-l) (ditto)
-    pelvis_z: np.ndarray  # (n,) [m]
+    pelvis_z: np.ndarray  # (n,) [m] (on a tilted floor: vertical height above the plane)
     contact: list[str]  # (n,) non-foot geom touching the floor, "" when none
     phase: np.ndarray  # (n,) int index into PHASES (-1 unknown)
     qp_status: np.ndarray  # (n,) int index into QP_STATUSES (-1 unknown)
@@ -226,6 +227,7 @@ class _Sim:
     floor: np.ndarray  # (ngeom,) geoms of the world body
     other: np.ndarray  # (ngeom,) robot geoms that are not a foot's
     z_min: float  # [m] pelvis height of the fall rule
+    slope: Any  # estimators.plane.Slope of a tilted floor, None on a level one
     tau_lim: np.ndarray  # (nu,) [N m]
     gear: np.ndarray  # (nu,)
     measure: Measurement
@@ -282,7 +284,7 @@ class _Recorder:
             if state.cop is not None:
                 self.cop[i] = state.cop
             hull = state.hull
-            self.support_dist[i] = hull.signed_distance(state.com)
+            self.support_dist[i] = _support_dist(sim, state)
             self.last_hull = hull
             if self.full:
                 self.support_centroid[i] = hull.centroid
@@ -306,7 +308,7 @@ class _Recorder:
             assert self.qpos is not None and self.qvel is not None
             self.qpos[i] = d.qpos
             self.qvel[i] = d.qvel
-        self.pelvis_z[i] = d.xpos[sim.pelvis_id, 2]
+        self.pelvis_z[i] = _pelvis_height(sim)
         self.contact.append(_nonfoot_contact(sim))
         self.phase[i] = self._phase_idx.get(cmd.phase, -1)
         self.qp[i] = self._qp_idx.get(cmd.qp_status, -1)
@@ -388,6 +390,8 @@ def _config_columns(cfg: TrialConfig, index: int, run: TrialConfig | None = None
         "control_rate_hz": rate,
         "duration_s": cfg.duration,
         "settle_max_s": cfg.settle_max,
+        "slope_deg": cfg.slope,
+        "slope_direction_deg": cfg.slope_direction,
     }
 
 
@@ -628,6 +632,7 @@ def _setup(cfg: TrialConfig) -> _Sim:
     ]
     floor = m.geom_bodyid == 0
     other = ~floor
+    slope = _slope_of(_ground_of(robot))
     other[foot_ids] = False
     # MuJoCo's instability warnings: it resets the state (bad qpos/qvel/qacc) or zeroes the
     # controls (bad ctrl) and goes on, so each counts as a divergence of the trial
@@ -653,13 +658,51 @@ def _setup(cfg: TrialConfig) -> _Sim:
         sole_b=np.ascontiguousarray(sole.transpose(0, 2, 1)),
         floor=floor,
         other=other,
-        z_min=cfg.fall_height * float(d.xpos[pelvis_id, 2]),
+        z_min=cfg.fall_height * _floor_height(slope, d.xpos[pelvis_id]),
+        slope=slope,
         tau_lim=_torque_limits(m),
         gear=m.actuator_gear[:, 0].copy(),
         measure=Measurement(robot),
         warns=warns,
         warn0={w: int(d.warning[w].number) for w in warns},
     )
+
+
+def _ground_of(robot: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The floor plane (point, unit normal) of ``robot``, as the state extraction reads it."""
+    ex = StateExtractor(robot)
+    return ex.ground_point, ex.ground_normal
+
+
+def _slope_of(ground: tuple[np.ndarray, np.ndarray]) -> Any:
+    """The :class:`estimators.plane.Slope` of a tilted floor, None for a level one."""
+    (px, py, pz), (nx, ny, nz) = ground[0].tolist(), ground[1].tolist()
+    if nx == 0.0 and ny == 0.0:
+        return None
+    return Slope(px, py, pz, -nx / nz, -ny / nz, ground[1])
+
+
+def _floor_height(slope: Any, p: np.ndarray) -> float:
+    """Height of ``p`` for the fall rule: z on a level floor, vertical height above a tilted one."""
+    x, y, z = (float(v) for v in p)
+    return z if slope is None else slope.height(x, y, z)
+
+
+def _pelvis_height(sim: _Sim) -> float:
+    return _floor_height(sim.slope, sim.d.xpos[sim.pelvis_id])
+
+
+def _support_dist(sim: _Sim | None, state: CentroidalState) -> float:
+    """Signed distance of the COM's ground projection to the support [m] (+ inside).
+
+    In the plane on a tilted floor (its in-plane distance, estimators.plane), horizontal on a
+    level one.
+    """
+    if is_flat(state):
+        return float(state.hull.signed_distance(state.com))
+    slope = Slope.from_state(state) if sim is None or sim.slope is None else sim.slope
+    cx, cy, _ = state.com.tolist()
+    return slope.signed_distance(slope.polygon(state.hull), cx, cy)
 
 
 def _end_check(
@@ -689,7 +732,7 @@ def _rest_now(state: CentroidalState | None) -> bool:
         return False
     v = state.com_vel
     speed = math.hypot(float(v[0]), float(v[1]))
-    return scoring.at_rest(speed, float(state.hull.signed_distance(state.com)))
+    return scoring.at_rest(speed, _support_dist(None, state))
 
 
 def _control_tick(
@@ -729,9 +772,7 @@ def _settle(sim: _Sim, ctrl: Controller) -> float:
             continue
         state, _, _ = _control_tick(sim, ctrl)
         mujoco.mj_step2(m, d)
-        rule, status, message = _end_check(
-            sim, float(d.xpos[sim.pelvis_id, 2]), _nonfoot_contact(sim), ctrl
-        )
+        rule, status, message = _end_check(sim, _pelvis_height(sim), _nonfoot_contact(sim), ctrl)
         t = round(k * dt, 12)
         if rule:
             raise SettleError(f"fell while settling from the keyframe ({rule}) at t={t:.3f} s", t)
@@ -841,7 +882,8 @@ def _score(
     fb = dict(getattr(ctrl, "fallbacks", {}) or {})
     row["qp_relaxed"] = int(fb.get("relaxed", 0))
     row["qp_held"] = int(fb.get("held", 0))
-    row.update(score_series(s, push.t_start, push.t_end, push.direction, steps, recovered))
+    row.update(score_series(s, push.t_start, push.t_end, push.direction, steps, recovered,
+                            slope=sim.slope))  # fmt: skip
     # the recovery time is the rest time's (NaN unless recovered): the same rule, one source
     row["recovery_time_s"] = rest_t - push.t_start if recovered else math.nan
     row["wall_time_s"] = time.perf_counter() - wall0
@@ -879,8 +921,14 @@ def score_series(
     direction: np.ndarray,
     steps: list[Any],
     recovered: bool = True,
+    *,
+    slope: Any = None,
 ) -> dict[str, Any]:
     """Scores of a recorded series (the outcome columns of the row except status and fall).
+
+    On a tilted floor (``slope``, an :class:`estimators.plane.Slope`) the distances are in the
+    floor's plane: the COM excursion and final offset of its ground projection, and the
+    prediction errors (the points' and the reference's coordinates stay world x, y).
 
     Args:
         s: The series.
@@ -890,6 +938,7 @@ def score_series(
         steps: Landed StepEvents in order.
         recovered: False when the trial did not come to rest (fell, diverged, unsettled): no
             recovery time, no rest reference for the predictions.
+        slope: The tilted floor's plane, None on a level floor (horizontal distances).
 
     """
     out: dict[str, Any] = {}
@@ -899,8 +948,10 @@ def score_series(
     out["com_dv_measured_mps"] = scoring.measured_dv(s.t, s.com_vel, direction, t_push, t_push_end)
     rec_t = scoring.recovery_time(s.t, s.support_dist > 0.0, speed, t_push, t_push_end)
     out["recovery_time_s"] = rec_t if recovered else math.nan
-    out["max_com_excursion_m"] = scoring.max_excursion(s.t, s.com[:, :2], t_push)
-    out["final_com_offset_m"] = float(np.linalg.norm(s.com[-1, :2] - s.support_centroid[-1]))
+    com_q = s.com[:, :2] if slope is None else _chart(slope, s.com[:, :2])
+    out["max_com_excursion_m"] = scoring.max_excursion(s.t, com_q, t_push)
+    cen_q = s.support_centroid[-1:] if slope is None else _chart(slope, s.support_centroid[-1:])
+    out["final_com_offset_m"] = float(np.linalg.norm(com_q[-1] - cen_q[0]))
     out["final_com_speed_mps"] = float(speed[-1])
     out["peak_torque_ratio"] = float(np.max(s.torque_ratio))
     kind, ref, preds = scoring.prediction_reference(
@@ -911,5 +962,16 @@ def score_series(
         out[f"{name}_step_call_s"] = scoring.first_step_call(s.t, s.step_required[name], t_push)
         p = preds[name]
         out[f"{name}_pred_x"], out[f"{name}_pred_y"] = float(p[0]), float(p[1])
-        out[f"{name}_pred_err_m"] = float(np.hypot(*(p - ref)))
+        dq = p - ref if slope is None else _chart(slope, np.vstack([p, ref]))
+        out[f"{name}_pred_err_m"] = float(
+            np.hypot(*dq) if slope is None else np.hypot(*(dq[0] - dq[1]))
+        )
     return out
+
+
+def _chart(slope: Any, xy: np.ndarray) -> np.ndarray:
+    """(n, 2) in-plane coordinates of horizontal points (``Slope.chart``, vectorised)."""
+    d = np.asarray(xy, dtype=float) - [slope.px, slope.py]
+    s_ = np.array([slope.sx, slope.sy])
+    c = (d @ s_) / (1.0 + math.sqrt(1.0 + s_ @ s_))
+    return d + c[:, None] * s_

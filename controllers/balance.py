@@ -143,7 +143,7 @@ class BalanceController:
         self.c_dyn = FloatingBaseDynamics(pl, lay)
         self.c_foot = ContactNoSlip(pl, cfg.contact_damping)
         self.c_tau = TorqueLimits(pl, lay)
-        self.c_fric = FrictionCone(pl, cfg.mu, cfg.friction_facets)
+        self.c_fric = FrictionCone(pl, cfg.mu, cfg.friction_facets, self.extractor.ground_normal)
         self.c_fric.write(self.qp)
         self.c_force = ForceBounds(pl)
         self.c_jl = JointLimitBounds(lay, cfg.joint_limit_horizon, cfg.joint_limit_margin)
@@ -274,6 +274,7 @@ class BalanceController:
         g = float(np.linalg.norm(self.lay.gravity))
         spacing = max(0.8 * spacing0, 1.2 * self.lay.foot_width)
         self.planner.reset(support, self.ground_z, sole_ground, h, g, spacing)
+        self.planner.set_ground(self.extractor.ground_point, self.extractor.ground_normal)
         self._support_centre()
         self._reset_done = True
 

@@ -15,8 +15,8 @@ rows                constraint
                     per foot; a swing foot's rows are left free; with legs of fewer than six
                     joints the independent combinations only, see :class:`ContactNoSlip`)
 ``tau`` (na)        torque limits ``tau_min - h_a <= M_a qdd - J_{c,a}^T f <= tau_max - h_a``
-``fric`` (8 k)      inscribed friction pyramid, ``k`` facets per corner (constant on flat
-                    ground, written once)
+``fric`` (8 k)      inscribed friction pyramid, ``k`` facets per corner about the floor's
+                    normal (constant for one floor plane, written once)
 ==================  ==========================================================================
 
 Bounds: joint-position limits as acceleration bounds (stop each joint at its limit within a
@@ -267,17 +267,31 @@ class TorqueLimits:
 
 
 class FrictionCone:
-    """Inscribed linear friction pyramid per corner, written once (flat ground).
+    """Inscribed linear friction pyramid per corner, written once (one floor plane).
 
-    Facet j (of k): ``cos(t_j) f_x + sin(t_j) f_y - mu cos(pi/k) f_z <= 0``, ``t_j = 2 pi j/k``:
-    a polygon inscribed in the friction circle (conservative); ``f_z >= 0`` is a bound.
+    Facet j (of k): ``cos(t_j) f . t1 + sin(t_j) f . t2 - mu cos(pi/k) f . n <= 0``,
+    ``t_j = 2 pi j/k``: a polygon inscribed in the friction circle (conservative) about the
+    contact normal n, the floor's (``(0, 0, 1)`` on level ground: ``f . t1 = f_x``,
+    ``f . t2 = f_y``); ``f_z >= 0`` is a bound (with k >= 3 facets the pyramid itself
+    already keeps ``f . n >= 0``). On a tilted floor ``t1`` is the level tangent
+    ``e_x`` projected into the plane, ``t2 = n x t1``.
     """
 
-    def __init__(self, pl: ProblemLayout, mu: float, facets: int) -> None:
+    def __init__(
+        self, pl: ProblemLayout, mu: float, facets: int, normal: np.ndarray | None = None
+    ) -> None:
         self.rows = pl.fric
         self.nv = pl.nv
         self.mu = float(mu)
         self.facets = int(facets)
+        n = np.array([0.0, 0.0, 1.0]) if normal is None else np.asarray(normal, dtype=float)
+        n = n / np.linalg.norm(n)
+        if abs(n[0]) + abs(n[1]) == 0.0:
+            self.basis = np.eye(3)  # level floor: the rows as always (bit for bit)
+        else:  # t1: the horizontal x axis turned into the plane, t2 = n x t1
+            t1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
+            t1 /= np.linalg.norm(t1)
+            self.basis = np.column_stack([t1, np.cross(n, t1), n])
 
     def write(self, qp: QPData) -> None:
         """Write the constant rows."""
@@ -285,11 +299,15 @@ class FrictionCone:
         r0 = self.rows.start
         qp.A[self.rows] = 0.0
         mu_in = self.mu * math.cos(math.pi / k)
+        tilted = self.basis[2, 2] != 1.0
         for c in range(N_CORNERS):
             col = nv + 3 * c
             for j in range(k):
                 t = 2.0 * math.pi * j / k
                 row = r0 + c * k + j
+                if tilted:  # the facet's normal in the contact frame, to world components
+                    qp.A[row, col : col + 3] = self.basis @ [math.cos(t), math.sin(t), -mu_in]
+                    continue
                 qp.A[row, col] = math.cos(t)
                 qp.A[row, col + 1] = math.sin(t)
                 qp.A[row, col + 2] = -mu_in

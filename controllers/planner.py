@@ -86,6 +86,39 @@ class StepPlanner:
         self.t_req0: float | None = None
         self.t_touchdown = -math.inf
         self.support = ConvexPolygon.from_points([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        self._plane: tuple[float, float, float, float, float] | None = None  # set_ground
+        self._sole_above = 0.0
+
+    def set_ground(self, point: np.ndarray, normal: np.ndarray) -> None:
+        """The floor plane (after :meth:`reset`): swing targets land on it.
+
+        On a level floor nothing changes (targets at ``ground_z``, landing at ``sole_ground``).
+        On a tilted one a target's height is the plane's below it, and the swing lands the sole
+        centre as far above the plane as the stance soles stood at reset.
+        """
+        nx, ny, nz = (float(v) for v in normal)
+        self._plane = None if nx == 0.0 and ny == 0.0 else (
+            float(point[0]), float(point[1]), float(point[2]), nx / nz, ny / nz)  # fmt: skip
+        if self._plane is not None:
+            st = [i for i in range(2) if self.stance[i]] or [0, 1]
+            self._sole_above = float(np.mean(
+                [self.q.sole_pos[i, 2] - self._plane_z(*self.q.sole_pos[i, :2]) for i in st]
+            ))  # fmt: skip
+
+    def _plane_z(self, x: float, y: float) -> float:
+        if self._plane is None:
+            return self.ground_z
+        px, py, pz, ax, ay = self._plane
+        return pz - ax * (x - px) - ay * (y - py)
+
+    def _land_on_plane(self) -> None:
+        """Target height and landing height of the swing from the plane below the target."""
+        if self._plane is None:
+            self.live_target[2] = self.ground_z
+            return
+        z = self._plane_z(float(self.live_target[0]), float(self.live_target[1]))
+        self.live_target[2] = z
+        self.swing.z_land = z + self._sole_above
 
     def reset(
         self, stance: tuple[bool, bool], ground_z: float, sole_ground: float, com_height: float,
@@ -160,6 +193,7 @@ class StepPlanner:
         a = cfg.swing_time_min_ratio
         self.swing.T_nominal = self.T_nom * (a + (1.0 - a) * min(dist / self.max_step, 1.0))
         self.swing.start(t, q.sole_pos[i], q.v_foot[i, :3], self.sole_ground, self.live_target)
+        self._land_on_plane()
         self.steps.append(StepEvent(
             foot=FOOT_NAMES[i], t_trigger=t, target_at_trigger=self.live_target.copy(),
             predictions_at_trigger=preds, reason=reason,
@@ -206,7 +240,7 @@ class StepPlanner:
             if dn > lim:
                 d *= lim / dn
             self.live_target[:2] += d
-        self.live_target[2] = self.ground_z
+        self._land_on_plane()
         if cfg.replan_from == "measured":
             self.swing.retarget(t, self.live_target, q.sole_pos[i], q.v_foot[i, :3])
         else:

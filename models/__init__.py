@@ -26,10 +26,12 @@ import numpy as np
 from estimators.errors import ModelError
 
 from .loader import FootInfo, ModelInfo, Robot, foot_info_from_model, load_mjcf
+from .slope import MAX_SLOPE_DEG, slope_normal, tilt_floor
 from .stances import STANCES, Stance, get_stance
 from .state import Contacts, StateExtractor
 
 __all__ = [
+    "MAX_SLOPE_DEG",
     "STANCES",
     "Contacts",
     "FootInfo",
@@ -43,6 +45,8 @@ __all__ = [
     "get",
     "get_stance",
     "load",
+    "slope_normal",
+    "tilt_floor",
 ]
 
 _DIR = Path(__file__).resolve().parent

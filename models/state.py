@@ -12,7 +12,9 @@ What is read, and from where (all world frame, MuJoCo's own computations reused)
   product (no loop over bodies). The tests check it against an independent parallel-axis sum.
 - Centroidal momentum matrix ``A = [m J_com; H_ang]`` (6, nv): ``mj_jacSubtreeCom`` and
   ``mj_angmomMat`` of the floating base, written into one preallocated array.
-- Ground plane: the floor geom (a horizontal plane of the world body).
+- Ground plane: the floor geom (a plane of the world body): its position and z axis, level
+  or tilted (:mod:`models.slope`); on a tilted floor the support polygon's (x, y) are the sole
+  corners' (the polygon lies in the plane, estimators.md convention 8).
 - Support polygon: a foot is *touching* when at least one contact between one of its geoms and
   the floor has ``dist <= contact_tol``. ``data.contact`` is recomputed by ``mj_step1``, so this
   is the current geometry. The polygon is the set of the touching feet's sole corners
@@ -54,6 +56,7 @@ Typical loop (harness and controller)::
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -232,13 +235,17 @@ class StateExtractor:
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, m.geom_quat[self.floor_geom])
         normal = rot.reshape(3, 3)[:, 2].copy()
-        if abs(normal[0]) + abs(normal[1]) > 1e-9:
-            raise ModelError(
-                f"floor {m.geom(self.floor_geom).name!r}: expected a horizontal plane "
-                f"(normal (0, 0, 1)), got normal {normal.tolist()}"
-            )
-        self.ground_point = np.array([0.0, 0.0, float(m.geom_pos[self.floor_geom][2])])
-        self.ground_normal = np.array([0.0, 0.0, 1.0])
+        if abs(normal[0]) + abs(normal[1]) > 1e-9:  # a tilted floor (models.slope): its plane
+            if normal[2] < math.cos(math.radians(45.0)):
+                raise ModelError(
+                    f"floor {m.geom(self.floor_geom).name!r}: expected a plane within 45 deg of "
+                    f"level, got normal {normal.tolist()}"
+                )
+            self.ground_point = np.array(m.geom_pos[self.floor_geom], dtype=float)
+            self.ground_normal = normal / np.linalg.norm(normal)
+        else:
+            self.ground_point = np.array([0.0, 0.0, float(m.geom_pos[self.floor_geom][2])])
+            self.ground_normal = np.array([0.0, 0.0, 1.0])
         # read-only copies every state shares (constant for the extractor's life: no per-tick
         # copies; a state's ground fields cannot be written through)
         self._ground_point_ro = self.ground_point.copy()
@@ -438,6 +445,11 @@ class StateExtractor:
         ox, oy, oz = data.xpos[self.root].tolist()
         # world torque about the base origin
         tx, ty, _ = (data.xmat[self.root].reshape(3, 3) @ f[3:6]).tolist()
+        nx, ny, _ = self.ground_normal.tolist()
+        if nx or ny:  # tilted floor: the point of the plane where the moment is along n
+            torque = data.xmat[self.root].reshape(3, 3) @ f[3:6]
+            return _plane_cop(np.array([ox, oy, oz]), np.array(f[:3]), torque,
+                              self.ground_point, self.ground_normal)  # fmt: skip
         dz = oz - float(self.ground_point[2])
         return np.array([ox - (ty + dz * f0) / fz, oy + (tx - dz * f1) / fz])
 
@@ -578,3 +590,23 @@ class StateExtractor:
         A[:3] *= self.mass
         mujoco.mj_angmomMat(self.model, data, A[3:], self.root)
         return A
+
+
+def _plane_cop(
+    o: np.ndarray, force: np.ndarray, torque: np.ndarray, p0: np.ndarray, n: np.ndarray
+) -> np.ndarray | None:
+    """(x, y) of the COP on a tilted plane: the point p of the plane where ``tau_p`` is along n.
+
+    ``tau_p = tau_o - (p - o) x F``; with ``p = o + r``, ``n x tau_p = 0`` and ``n . (p - p0) =
+    0`` are three independent equations for r when ``n . F != 0`` (least squares, rank 3).
+    On a level floor it is the formula of ``_wrench_cop``.
+    """
+    def cross_matrix(v: np.ndarray) -> np.ndarray:
+        return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+    Nx = cross_matrix(n)
+    # n x (r x F) = n x tau_o with r x F = -[F]x r; and n . r = n . (p0 - o)
+    A = np.vstack([-Nx @ cross_matrix(force), n[None, :]])
+    b = np.r_[Nx @ torque, n @ (p0 - o)]
+    r, *_ = np.linalg.lstsq(A, b, rcond=None)
+    return (o + r)[:2]
