@@ -496,8 +496,9 @@ def test_errors_name_the_problem() -> None:
         )
     with pytest.raises(ModelError, match="floor"):
         _bad(lambda s: s.replace('<geom name="floor" type="plane" size="5 5 0.1"/>', ""))
-    with pytest.raises(ModelError, match="horizontal"):
-        _bad(lambda s: s.replace('size="5 5 0.1"/>', 'size="5 5 0.1" euler="0.1 0 0"/>'))
+    # a tilted floor is a slope (issue 14), a floor beyond 45 deg is not a floor
+    with pytest.raises(ModelError, match="within 45 deg of level"):
+        _bad(lambda s: s.replace('size="5 5 0.1"/>', 'size="5 5 0.1" euler="50 0 0"/>'))
     with pytest.raises(ModelError, match="no body named 'nope'"):
         _bad(
             lambda s: s,
