@@ -956,6 +956,8 @@ def _md_intro(out: Path, df: pd.DataFrame) -> list[str]:
         "",
         "Outcomes: " + ", ".join(f"{k} {v}" for k, v in counts.items()),
         "",
+        "Floor: " + _floor_text(df),
+        "",
         "## Per driving estimator",
         "",
         md_table(estimator_table(df)),
@@ -965,6 +967,19 @@ def _md_intro(out: Path, df: pd.DataFrame) -> list[str]:
         f"its point {schema.DELAY_MS} after the push end vs where the COM came to rest (rest).",
         "",
     ]
+
+
+def _floor_text(df: pd.DataFrame) -> str:
+    """The floors the trials ran on: level, or each slope with its uphill azimuth."""
+    if "slope_deg" not in df.columns or not (df["slope_deg"] > 0).any():
+        return "level"
+    pairs = df[["slope_deg", "slope_direction_deg"]].drop_duplicates().sort_values(
+        ["slope_deg", "slope_direction_deg"])  # fmt: skip
+    parts = [
+        "level" if s == 0 else f"{s:g} deg rising toward {d:g} deg"
+        for s, d in pairs.itertuples(index=False)
+    ]
+    return "; ".join(parts) + " (a push toward the rising azimuth is an uphill push)"
 
 
 def _md_passive(df: pd.DataFrame) -> list[str]:
@@ -997,7 +1012,8 @@ def _md_environment(run: dict[str, Any], notes: list[str]) -> list[str]:
         "",
         "## Known limitations",
         "",
-        "- Flat ground only; thresholds are bounded by the tested grid.",
+        "- One floor plane per trial (level or one slope); thresholds are bounded by the "
+        "tested grid.",
         "- A velocity push moves the whole robot including the stance feet; the COM velocity "
         "change actually produced (column com_dv_measured_mps) is smaller than the nominal.",
         "- Wall times were measured on a shared machine and are noisy.",
@@ -1136,6 +1152,8 @@ def _trial_config(row: pd.Series, run: dict[str, Any]) -> TrialConfig:
         timestep=float(row["timestep_s"]),
         control_rate=float(row["control_rate_hz"]),
         duration=float(row["duration_s"]),
+        slope=float(row.get("slope_deg", 0.0)),
+        slope_direction=float(row.get("slope_direction_deg", 0.0)),
     )
 
 

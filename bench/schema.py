@@ -438,8 +438,14 @@ def validate(df: pd.DataFrame) -> pd.DataFrame:
     return res
 
 
+#: Columns added with slopes (issue 14) and their value in rows and tables written before:
+#: those trials ran on a level floor, so old journals resume and old tables still read.
+LEVEL_FLOOR = {"slope_deg": 0.0, "slope_direction_deg": 0.0}
+
+
 def to_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
     """Rows (dicts keyed by column name) to a validated DataFrame sorted by ``index``."""
+    rows = [r if "slope_deg" in r else {**r, **LEVEL_FLOOR} for r in rows]
     keys: dict[str, None] = {}
     for r in rows:
         keys.update(dict.fromkeys(r))
@@ -501,4 +507,7 @@ def read_table(path: Path | str) -> pd.DataFrame:
                 df[c.name] = df[c.name].fillna("")
     else:
         raise ConfigError(f"results: unknown format {path.suffix!r}; valid options: .parquet, .csv")
+    for name, value in LEVEL_FLOOR.items():  # a table written before slopes: level floor
+        if name not in df.columns:
+            df[name] = value
     return validate(df)

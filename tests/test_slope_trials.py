@@ -186,3 +186,20 @@ def test_downhill_push_is_no_easier_than_the_same_push_uphill():
     assert down["n_steps"] >= up["n_steps"]
     if down["recovered"]:
         assert down["max_com_excursion_m"] >= up["max_com_excursion_m"]
+
+
+def test_tables_and_rows_from_before_slopes_read_as_level_floor(tmp_path):
+    from bench.report import _floor_text
+    from bench.trial import error_row
+
+    row = error_row(TrialConfig(), 0, "x")
+    old = {k: v for k, v in row.items() if k not in schema.LEVEL_FLOOR}
+    df = schema.to_frame([old])
+    assert df["slope_deg"].tolist() == [0.0] and df["slope_direction_deg"].tolist() == [0.0]
+    # a table written before the slope columns existed
+    df.drop(columns=list(schema.LEVEL_FLOOR)).to_csv(tmp_path / "trials.csv", index=False)
+    back = schema.read_table(tmp_path)
+    assert back["slope_deg"].tolist() == [0.0]
+    assert _floor_text(back) == "level"
+    sloped = schema.to_frame([error_row(TrialConfig(slope=5.0, slope_direction=90.0), 0, "x")])
+    assert _floor_text(sloped).startswith("5 deg rising toward 90 deg")
