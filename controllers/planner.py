@@ -102,10 +102,11 @@ class StepPlanner:
         if self._plane is not None:
             st = [i for i in range(2) if self.stance[i]] or [0, 1]
             self._sole_above = float(np.mean(
-                [self.q.sole_pos[i, 2] - self._plane_z(*self.q.sole_pos[i, :2]) for i in st]
+                [self.q.sole_pos[i, 2] - self.plane_z(*self.q.sole_pos[i, :2]) for i in st]
             ))  # fmt: skip
 
-    def _plane_z(self, x: float, y: float) -> float:
+    def plane_z(self, x: float, y: float) -> float:
+        """Height of the floor plane at (x, y) [m] (``ground_z`` on a level floor)."""
         if self._plane is None:
             return self.ground_z
         px, py, pz, ax, ay = self._plane
@@ -116,7 +117,7 @@ class StepPlanner:
         if self._plane is None:
             self.live_target[2] = self.ground_z
             return
-        z = self._plane_z(float(self.live_target[0]), float(self.live_target[1]))
+        z = self.plane_z(float(self.live_target[0]), float(self.live_target[1]))
         self.live_target[2] = z
         self.swing.z_land = z + self._sole_above
 

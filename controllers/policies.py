@@ -38,11 +38,33 @@ __all__ = ["POLICIES", "MomentumPolicy", "com_point", "estimator_point"]
 PolicyPoint = Callable[[CentroidalState, Mapping[str, BalancePoint], str], np.ndarray]
 
 
+def ground_below(state: CentroidalState) -> np.ndarray:
+    """G, the ground point below the COM along gravity (-z).
+
+    On a tilted floor this is not the normal projection ``state.ground_projection``
+    (estimators.md convention 8); on level ground it is that projection.
+    """
+    nx, ny, _ = state.ground_normal.tolist()
+    if nx == 0.0 and ny == 0.0:
+        return state.ground_projection
+    cx, cy, _ = state.com.tolist()
+    return state.on_ground((cx, cy))
+
+
+def vertical_height(state: CentroidalState) -> float:
+    """The COM's height above the ground along gravity [m] (``state.height`` on level ground)."""
+    nx, ny, _ = state.ground_normal.tolist()
+    if nx == 0.0 and ny == 0.0:
+        return state.height
+    cx, cy, cz = state.com.tolist()
+    return cz - state.ground_z((cx, cy))
+
+
 def com_point(
     state: CentroidalState, points: Mapping[str, BalancePoint], estimator: str
 ) -> np.ndarray:
-    """Fig. 6a: ``P = G``, the COM ground projection."""
-    return state.ground_projection
+    """Fig. 6a: ``P = G``, the COM ground projection (along gravity)."""
+    return ground_below(state)
 
 
 def estimator_point(
@@ -51,7 +73,7 @@ def estimator_point(
     """Fig. 6b: ``P = S``, the driving estimator's point (``G`` when it has none)."""
     bp = points.get(estimator)
     if bp is None or not np.all(np.isfinite(bp.point)):
-        return state.ground_projection
+        return ground_below(state)
     return bp.point
 
 
@@ -109,6 +131,7 @@ class MomentumPolicy:
         """
         cfg = self.cfg
         m = state.mass
+        h = vertical_height(state)
         vx, vy, vz = state.com_vel.tolist()
         vdx = cfg.gain * (float(target[0]) - float(point[0]))
         vdy = cfg.gain * (float(target[1]) - float(point[1]))
@@ -117,7 +140,7 @@ class MomentumPolicy:
         # at most v_des_max omega foot lengths, and slow enough that the ICP it implies
         # (v / omega ahead of G) stays within recentre_ratio of the way to the support edge, so
         # recentring never makes the balance point leave the support and call a step
-        omega = math.sqrt(state.gravity / state.height)
+        omega = math.sqrt(state.gravity / h)
         vmax = cfg.v_des_max * omega * self.foot_length if self.foot_length > 0 else math.inf
         if support is not None and vn > 1e-9:
             g = (float(state.com[0]), float(state.com[1]))
@@ -149,7 +172,7 @@ class MomentumPolicy:
                 exit_ = support.ray_exit((gx, gy), (-lx / nrm, -ly / nrm))
                 if exit_ is not None:
                     d = math.hypot(float(exit_[0]) - gx, float(exit_[1]) - gy)
-                    lim_cop = cfg.cop_margin * mg * d / state.height
+                    lim_cop = cfg.cop_margin * mg * d / h
         self.kdot_hip[:] = 0.0
         # the ankle alone can hardly capture: the ICP outside the support or within
         # hip_icp_margin foot lengths of its edge (a recentring at a saturated COP is slowed,
@@ -164,10 +187,10 @@ class MomentumPolicy:
                 # hip strategy (flywheel): the part of the rate the COP cannot give comes from
                 # a change of the centroidal angular momentum, with the COP held at the edge:
                 # for an excess e of horizontal force, Ldot = (h e_y, -h e_x, 0)
-                extra = cfg.hip_ratio * mg * 0.5 * self.foot_length / state.height
+                extra = cfg.hip_ratio * mg * 0.5 * self.foot_length / h
                 cap = min(lim, lim_cop + extra, nrm)
                 ex_, ey_ = lx * (cap - lim_cop) / nrm, ly * (cap - lim_cop) / nrm
-                self.kdot_hip[0], self.kdot_hip[1] = state.height * ey_, -state.height * ex_
+                self.kdot_hip[0], self.kdot_hip[1] = h * ey_, -h * ex_
             lx, ly = lx * cap / nrm, ly * cap / nrm
         self.ldot[0], self.ldot[1] = lx, ly
         self.ldot[2] = m * (cfg.height_kp * (z_ref - float(state.com[2])) - cfg.height_kd * vz)
