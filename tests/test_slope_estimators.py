@@ -523,3 +523,26 @@ def test_chart_is_an_isometry_of_the_plane():
             np.linalg.norm(pl.lift(*a) - pl.lift(*b)), rel=1e-13)  # fmt: skip
         np.testing.assert_allclose(pl.unchart(*qa), a, atol=1e-13)
         assert pl.z(*a) == pytest.approx(s.ground_z(a), abs=1e-13)
+
+
+@pytest.mark.parametrize("tilt,azimuth", [(10.0, 35.0), (15.0, -120.0), (8.0, 200.0)])
+def test_sfpe_anchor_is_the_in_plane_closest_boundary_point(tilt, azimuth):
+    """xi_g outside the support, ahead of the toe edge: A0 is the boundary point closest to xi_g *in
+    the plane* (brute force over 40 000 boundary samples lifted to 3D; tolerance: the sample
+    spacing, 0.03 mm), which differs from the horizontally closest one on an oblique slope."""
+    t, az = math.radians(tilt), math.radians(azimuth)
+    state = slope_state((0.05, 0.0), 0.9, (1.5, 0.0, 0.0), t, az, foot=RECT)
+    d = est("sfpe", state).diagnostics
+    assert not d["xi_inside_sp"]
+    n, p = state.ground_normal, state.ground_point
+    xi = d["dcm_ground"]
+    samples = []
+    for a, b in zip(RECT, np.roll(RECT, -1, axis=0), strict=True):
+        s = np.linspace(0.0, 1.0, 10_000, endpoint=False)[:, None]
+        samples.append(a + s * (b - a))
+    xy = np.vstack(samples)
+    pts = np.c_[xy, [zplane(n, p, *q) for q in xy]]
+    best = pts[np.argmin(np.linalg.norm(pts - xi, axis=1))]
+    np.testing.assert_allclose(d["anchor"], best, atol=3e-5)
+    flat_best = xy[np.argmin(np.linalg.norm(xy - xi[:2], axis=1))]
+    assert np.linalg.norm(flat_best - best[:2]) > 1e-3  # the metric matters here

@@ -203,3 +203,19 @@ def test_tables_and_rows_from_before_slopes_read_as_level_floor(tmp_path):
     assert _floor_text(back) == "level"
     sloped = schema.to_frame([error_row(TrialConfig(slope=5.0, slope_direction=90.0), 0, "x")])
     assert _floor_text(sloped).startswith("5 deg rising toward 90 deg")
+
+
+def test_wrench_cop_on_a_tilted_plane():
+    """The plane COP of a wrench built from a known COP p (force F at p, moment along n)."""
+    from models.state import _plane_cop
+
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        n = slope_normal(rng.uniform(0.0, 20.0), rng.uniform(0.0, 360.0))
+        p0 = rng.uniform(-0.5, 0.5, 3)
+        xy = rng.uniform(-0.3, 0.3, 2)
+        p = np.r_[xy, p0[2] - (n[0] * (xy[0] - p0[0]) + n[1] * (xy[1] - p0[1])) / n[2]]
+        force = np.r_[rng.uniform(-100, 100, 2), rng.uniform(500, 1500)]
+        o = p + rng.uniform(-0.3, 0.3, 3) + [0.0, 0.0, 0.9]
+        torque_o = rng.uniform(-5, 5) * n + np.cross(p - o, force)  # about o
+        np.testing.assert_allclose(_plane_cop(o, force, torque_o, p0, n), xy, atol=1e-10)
