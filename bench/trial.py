@@ -689,6 +689,8 @@ def _floor_height(slope: Any, p: np.ndarray) -> float:
 
 
 def _pelvis_height(sim: _Sim) -> float:
+    if sim.slope is None:  # level floor: the pelvis z, as always (no per-tick cost)
+        return float(sim.d.xpos[sim.pelvis_id, 2])
     return _floor_height(sim.slope, sim.d.xpos[sim.pelvis_id])
 
 
@@ -698,7 +700,7 @@ def _support_dist(sim: _Sim | None, state: CentroidalState) -> float:
     In the plane on a tilted floor (its in-plane distance, estimators.plane), horizontal on a
     level one.
     """
-    if is_flat(state):
+    if (sim is not None and sim.slope is None) or is_flat(state):
         return float(state.hull.signed_distance(state.com))
     slope = Slope.from_state(state) if sim is None or sim.slope is None else sim.slope
     cx, cy, _ = state.com.tolist()

@@ -276,7 +276,9 @@ class BalanceController:
         self.planner.reset(support, self.ground_z, sole_ground, h, g, spacing)
         self.planner.set_ground(self.extractor.ground_point, self.extractor.ground_normal)
         self._support_centre()
-        self._plane_z0 = self.planner.plane_z(*self.centre.tolist())  # COM height ref on slopes
+        # a tilted floor: the COM height reference follows the plane (level: no per-tick cost)
+        self._sloped = self.extractor.ground_normal[2] != 1.0
+        self._plane_z0 = self.planner.plane_z(*self.centre.tolist())
         self._reset_done = True
 
     def _support_centre(self) -> None:
@@ -403,8 +405,8 @@ class BalanceController:
         # ---- momentum reference ---------------------------------------------------------
         point = self.point_of(state, points, cfg.estimator)
         z_ref = self.z_com0 - (cfg.com_drop if self.planner.step_started else 0.0)
-        # on a tilted floor the COM height follows the plane below the support (0 when level)
-        z_ref += self.planner.plane_z(*self.centre.tolist()) - self._plane_z0
+        if self._sloped:  # the COM height follows the plane below the support centre
+            z_ref += self.planner.plane_z(*self.centre.tolist()) - self._plane_z0
         hip = cfg.hip_in_swing or self.planner.swing_foot is None
         ldot, kdot = self.policy.compute(
             state, point, self.centre, z_ref, self.support if cfg.cop_limited else None, hip
