@@ -175,6 +175,14 @@ def test_estimator_points_lie_on_the_tilted_plane_in_a_trial():
 
 
 def test_downhill_push_is_no_easier_than_the_same_push_uphill():
+    """0.5 m/s on 10 deg: uphill stands, downhill needs a step and goes further.
+
+    Only this small push is asserted. With larger pushes the SFPE-driven controller does worse
+    uphill (measured robust thresholds, force pushes, atlas: 0.6 m/s uphill vs 1.2 downhill at
+    5 deg, 0.8 vs 1.0 at 10 deg): uphill the SFPE's rimless wheel flags about half of the
+    ticks after the push ``no_root_step_now`` (it cannot take the short uphill step) and the
+    first step falls short; ICP-driven, the same 0.8 m/s uphill push at 5 deg recovers.
+    """
     rows = {}
     for name, slope_dir in (("up", 0.0), ("down", 180.0)):
         cfg = TrialConfig(slope=10.0, slope_direction=slope_dir,
