@@ -53,8 +53,12 @@ admissible step (the swing foot touching the plane now) is too long the answer i
 uphill step (e.g. C 6 cm behind the toe, 10 deg uphill, 0.45 m/s). Downhill the plastic impact
 is the model's only loss, so at ``E0 -> m g l+`` the step does not shrink to zero: alpha ->
 0.42 rad at 5 deg and 0.52 rad at 10 deg (p = 0.99, gamma = 0), a jump from the no-step
-point. The no-step and turn-back distances (conventions 6, 7b) are horizontal (where G comes
-closest to A0) and the point is lifted onto the plane.
+point; for a small downhill beta it is ``alpha ~ (|beta| / p)^(1/3)`` (eq. 14 at e0 = 1 to
+fourth order: ``2 alpha |beta| = 2 p alpha^4``), 0.21 rad already at |beta| = 0.01 rad. So
+near the step threshold the point is very sensitive to a slight downhill component of u
+(the GFPE, whose anchor is the COP, sits at that threshold whenever the COM moves). The
+no-step and turn-back distances (conventions 6, 7b) are horizontal (where G comes closest to
+A0) and the point is lifted onto the plane.
 
 Choices this module makes where estimators.md leaves room (documented, tested):
 

@@ -546,3 +546,16 @@ def test_sfpe_anchor_is_the_in_plane_closest_boundary_point(tilt, azimuth):
     np.testing.assert_allclose(d["anchor"], best, atol=3e-5)
     flat_best = xy[np.argmin(np.linalg.norm(xy - xi[:2], axis=1))]
     assert np.linalg.norm(flat_best - best[:2]) > 1e-3  # the metric matters here
+
+
+@pytest.mark.parametrize("beta", [-1e-5, -1e-4, -1e-3])
+def test_downhill_step_at_the_threshold_follows_the_cube_root_law(beta):
+    """At E0 = m g l+ on a downhill chord, eq. (14) to fourth order in alpha gives
+    ``2 alpha |beta| = 2 p alpha^4``: alpha = (|beta| / p)^(1/3) (gamma = 0). Relative
+    tolerance 2 %: the next terms are O(alpha^2) (alpha <= 0.1 here)."""
+    from estimators._pendulum import step_branch_slope
+
+    p = 0.99
+    branch, alpha, _ = step_branch_slope(1.0 + 1e-14, 0.0, p, 0.0, 0.05, False, beta)
+    assert branch == "step"
+    assert alpha == pytest.approx((abs(beta) / p) ** (1.0 / 3.0), rel=0.02)
