@@ -33,6 +33,7 @@ from estimators.errors import ModelError
 
 from .loader import SIDES, Robot, sole_axes
 from .poses import SoleFrame, _solve, _Solver, level_rotation
+from .state import StateExtractor
 
 __all__ = ["MAX_SLOPE_DEG", "slope_normal", "slope_rotation", "tilt_floor"]
 
@@ -67,9 +68,7 @@ def slope_rotation(slope_deg: float, direction_deg: float) -> np.ndarray:
 
 
 def _floor_geom(m: mujoco.MjModel) -> int:
-    from .state import StateExtractor  # the one rule for "the floor"
-
-    return StateExtractor._find_floor(m, None)
+    return StateExtractor._find_floor(m, None)  # the one rule for "the floor"
 
 
 def _soles(robot: Robot) -> dict[str, SoleFrame]:
