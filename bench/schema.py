@@ -234,6 +234,14 @@ BASE_COLUMNS: tuple[Column, ...] = (
         "cap on the settling from the keyframe before the clock starts (0: none)",
         nullable=False,
     ),
+    Column("slope_deg", "float64", "deg", "floor slope (0: level)", nullable=False),
+    Column(
+        "slope_direction_deg",
+        "float64",
+        "deg",
+        "azimuth of the floor's uphill direction (0 = +x; a push at this direction is uphill)",
+        nullable=False,
+    ),
     Column("mass_kg", "float64", "kg", "total robot mass"),
     Column("push_force_n", "float64", "N", "force applied (0 for velocity pushes)"),
     Column(
@@ -368,11 +376,13 @@ BASE_COLUMNS: tuple[Column, ...] = (
     Column("ref_y", "float64", "m", "reference location y"),
 )
 #: Columns added after tables were first written, with the value that meant "not in use" then:
-#: a table without them reads as one with these values (no sensing, no second push).
+#: a table without them reads as one with these values (no sensing, no second push, level floor).
 LATER_COLUMNS: dict[str, Any] = {
     **{c.name: "" for c in BASE_COLUMNS if c.name.startswith("push2_") and c.dtype == "string"},
     **{c.name: np.nan for c in BASE_COLUMNS if c.name.startswith("push2_") and c.dtype != "string"},
     **{c.name: 0.0 for c in BASE_COLUMNS if c.name.startswith("state_")},
+    "slope_deg": 0.0,  # trials before slopes ran on a level floor
+    "slope_direction_deg": 0.0,
 }
 
 

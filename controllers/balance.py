@@ -143,7 +143,7 @@ class BalanceController:
         self.c_dyn = FloatingBaseDynamics(pl, lay)
         self.c_foot = ContactNoSlip(pl, cfg.contact_damping)
         self.c_tau = TorqueLimits(pl, lay)
-        self.c_fric = FrictionCone(pl, cfg.mu, cfg.friction_facets)
+        self.c_fric = FrictionCone(pl, cfg.mu, cfg.friction_facets, self.extractor.ground_normal)
         self.c_fric.write(self.qp)
         self.c_force = ForceBounds(pl)
         self.c_jl = JointLimitBounds(lay, cfg.joint_limit_horizon, cfg.joint_limit_margin)
@@ -274,7 +274,11 @@ class BalanceController:
         g = float(np.linalg.norm(self.lay.gravity))
         spacing = max(0.8 * spacing0, 1.2 * self.lay.foot_width)
         self.planner.reset(support, self.ground_z, sole_ground, h, g, spacing)
+        self.planner.set_ground(self.extractor.ground_point, self.extractor.ground_normal)
         self._support_centre()
+        # a tilted floor: the COM height reference follows the plane (level: no per-tick cost)
+        self._sloped = self.extractor.ground_normal[2] != 1.0
+        self._plane_z0 = self.planner.plane_z(*self.centre.tolist())
         self._reset_done = True
 
     def _support_centre(self) -> None:
@@ -401,6 +405,8 @@ class BalanceController:
         # ---- momentum reference ---------------------------------------------------------
         point = self.point_of(state, points, cfg.estimator)
         z_ref = self.z_com0 - (cfg.com_drop if self.planner.step_started else 0.0)
+        if self._sloped:  # the COM height follows the plane below the support centre
+            z_ref += self.planner.plane_z(*self.centre.tolist()) - self._plane_z0
         hip = cfg.hip_in_swing or self.planner.swing_foot is None
         ldot, kdot = self.policy.compute(
             state, point, self.centre, z_ref, self.support if cfg.cop_limited else None, hip

@@ -1,6 +1,6 @@
-"""SFPE: the spherical foot placement estimator (DeHart, Gorbet, Kulic), flat ground.
+"""SFPE: the spherical foot placement estimator (DeHart, Gorbet, Kulic), flat or inclined ground.
 
-Implements Section II of the source paper with the conventions 1-7b of
+Implements Section II of the source paper with the conventions 1-8 of
 ``shared/reference/estimators.md``. The model: a rigid body (mass m, planar inertias
 ``I_C^omega`` about the impact-plane normal and ``I_C^gamma`` about the vertical) on a
 massless leg of constant length l, rotating spherically about the anchor foot A0 on the
@@ -26,9 +26,39 @@ Branches (``diagnostics["branch"]``):
   model fall back over A0, so no future step brings it to rest exactly above S. The point
   returned is the step-now point ``A0 + 2 l sin(theta0) u`` (the shortest step the model can
   still take, an upper bound of the step needed), ``step_required`` True.
-* ``"unsupported_ground"`` (``valid`` False): the ground plane is not horizontal. Convention
-  8 (sloped ground) is not implemented; the point returned is G, ``step_required`` is
-  whether G lies outside the support polygon.
+* ``"anchor_above_com"`` (``valid`` False, slopes only): A0 is not below C (a steep plane
+  with the support far uphill); no pendulum about it, the point is G.
+
+One inclined plane (convention 8; the geometry of :mod:`estimators.plane`): gravity stays -z,
+so the impact plane stays vertical (through A0 along the horizontal u) and theta, U = m g l
+cos(theta) and gamma refer to the vertical; h (convention 1) is C's vertical height, xi_g the
+vertical projection of xi onto the plane, A0 chosen in the plane's own metric, l = |C - A0|
+and theta0 from the real vector C - A0 (``C_z - A0_z`` replaces h). The plane's section by
+the impact plane is a line at ``beta = atan(s . u)`` (s the plane's gradient): for one plane
+beta does not depend on alpha (the paper's beta(alpha) is for piecewise planes). The rimless
+wheel's chord A0 -> S has length ``2 l sin(alpha)`` and lies on that line, so (paper Fig. 5)
+``theta- = alpha - beta`` (leg A0 -> C at impact, signed, positive ahead of A0) and
+``theta+ = alpha + beta`` (C behind S just after), and eq. (14) becomes
+``E* - psi^2 T_C / eta(theta+) - m g l cos(theta+) = zeta^2 (E0 - T_C / eta(theta-) - m g l
+cos(theta-))`` with ``psi = (I_C^gamma - m l^2 sin(theta+) sin(theta-)) / I^gamma(theta-)``
+(eq. 10, ``d = l sin`` signed) and zeta unchanged (the legs still meet at 2 alpha, eq. 7).
+``S = A0 + 2 l sin(alpha) (cos(beta) u + sin(beta) k)``, on the plane. Choices fixed here
+where the paper is silent: the admissible alphas are those whose impact is still ahead,
+``theta- >= `` the current signed angle (else the swing foot would already be under the
+plane), with ``theta+ >= 0`` (C must still rise to the top over S) and ``alpha >= 0``; the
+root is the first sign change above that bound (:func:`estimators._pendulum.step_branch_slope`).
+Uphill the impact may come before C passes A0 (``theta- < 0``), and when even the earliest
+admissible step (the swing foot touching the plane now) is too long the answer is the flagged
+``"no_root_step_now"`` on the near side too: the equal-leg rimless wheel cannot take the short
+uphill step (e.g. C 6 cm behind the toe, 10 deg uphill, 0.45 m/s). Downhill the plastic impact
+is the model's only loss, so at ``E0 -> m g l+`` the step does not shrink to zero: alpha ->
+0.42 rad at 5 deg and 0.52 rad at 10 deg (p = 0.99, gamma = 0), a jump from the no-step
+point; for a small downhill beta it is ``alpha ~ (|beta| / p)^(1/3)`` (eq. 14 at e0 = 1 to
+fourth order: ``2 alpha |beta| = 2 p alpha^4``), 0.21 rad already at |beta| = 0.01 rad. So
+near the step threshold the point is very sensitive to a slight downhill component of u
+(the GFPE, whose anchor is the COP, sits at that threshold whenever the COM moves). The
+no-step and turn-back distances (conventions 6, 7b) are horizontal (where G comes closest to
+A0) and the point is lifted onto the plane.
 
 Choices this module makes where estimators.md leaves room (documented, tested):
 
@@ -58,8 +88,8 @@ import math
 import numpy as np
 
 from . import _pendulum
-from ._pendulum import unsupported_ground
 from .base import Estimator, register
+from .plane import Slope, is_flat
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["SFPE"]
@@ -80,7 +110,8 @@ class SFPE(Estimator):
     ``theta0`` [rad], ``omega`` [rad/s], ``gamma`` [rad/s], ``alpha`` [rad] (nan unless a
     stepping branch), ``theta_star`` [rad] (turn-back only), ``d_min`` [m] (no-step only),
     ``E0``, ``mgl``, ``T_C`` [J], ``I_C_omega``, ``I_C_gamma`` [kg m^2], ``zeta``, ``psi`` (at
-    alpha), ``far_side``, ``g_inside_sp``, ``xi_inside_sp`` (bool), ``iterations`` (int).
+    alpha), ``far_side``, ``g_inside_sp``, ``xi_inside_sp`` (bool), ``iterations`` (int); on a
+    slope also ``beta`` [rad] and ``height`` (vertical h) [m].
     See the module docstring for the branches and the point returned in each.
     """
 
@@ -90,23 +121,25 @@ class SFPE(Estimator):
         """Return the SFPE point of ``state``.
 
         Args:
-            state: The centroidal state (flat ground expected).
+            state: The centroidal state (flat or one inclined ground plane).
 
         Returns:
             The balance point; never raises for a constructed state (see the module docstring
             for the flagged branches).
 
         """
-        bad = unsupported_ground(state, self.name)
-        if bad is not None:
-            return bad
         m = state.mass
         g = state.gravity
         cx, cy, cz = state.com.tolist()
         vx, vy, vz = state.com_vel.tolist()
-        z0 = state.ground_point.tolist()[2]
+        slope = None if is_flat(state) else Slope.from_state(state)
+        if slope is None:
+            z0 = state.ground_point.tolist()[2]
+            hull = state.hull
+        else:  # convention 8: gravity along -z, h vertical, SP in the plane (in-plane chart)
+            z0 = slope.z(cx, cy)
+            hull = slope.polygon(state.hull)
         h = cz - z0
-        hull = state.hull
 
         # Convention 1: DCM and its ground projection.
         b = math.sqrt(h / g)
@@ -115,7 +148,10 @@ class SFPE(Estimator):
         xix = cx + dxi_x
         xiy = cy + dxi_y
         edges = hull._edges  # cached (x0, y0, x1, y1) floats of the CCW hull
-        g_inside = _inside(edges, cx, cy)
+        # polygon-frame coordinates of G and xi_g (the horizontal ones on flat ground)
+        gq = (cx, cy) if slope is None else slope.chart(cx, cy)
+        xq = (xix, xiy) if slope is None else slope.chart(xix, xiy)
+        g_inside = _inside(edges, *gq)
         dxi = math.hypot(dxi_x, dxi_y)
         if dxi < _AT_REST:
             return BalancePoint(
@@ -125,37 +161,43 @@ class SFPE(Estimator):
                     "branch": "at_rest",
                     "valid": True,
                     "reason": "",
-                    "dcm_ground": np.array([xix, xiy, z0]),
+                    "dcm_ground": _lift(slope, xix, xiy, z0),
                     "g_inside_sp": g_inside,
                 },
             )
 
         # Convention 2 and 4: anchor A0 and step direction u.
-        xi_inside = _inside(edges, xix, xiy)
+        xi_inside = _inside(edges, *xq)
         ux = dxi_x / dxi
         uy = dxi_y / dxi
         anchor = None
         if xi_inside:
-            anchor = hull.ray_exit((cx, cy), (ux, uy))
+            uq = (ux, uy) if slope is None else slope.chart_vector(ux, uy)
+            anchor = hull.ray_exit(gq, uq)
         if anchor is None:
-            anchor = hull.closest_boundary_point((xix, xiy))
-            ax, ay = anchor.tolist()
+            anchor = hull.closest_boundary_point(xq)
+            ax, ay = _unchart(slope, *anchor.tolist())
             wx, wy = xix - ax, xiy - ay
             wn = math.hypot(wx, wy)
             if wn > _TINY:
                 ux, uy = wx / wn, wy / wn
         else:
-            ax, ay = anchor.tolist()
+            ax, ay = _unchart(slope, *anchor.tolist())
+        # the anchor's height; the leg's vertical extent (h on flat ground)
+        az = z0 if slope is None else slope.z(ax, ay)
+        hz = cz - az
+        if hz <= _TINY:
+            return _anchor_above_com(slope, cx, cy, z0, ax, ay, az, g_inside)
 
         # Convention 3: spherical coordinates about A0.
         rx = cx - ax
         ry = cy - ay
         rho = math.hypot(rx, ry)
-        l2 = rho * rho + h * h
+        l2 = rho * rho + hz * hz
         ll = math.sqrt(l2)
-        cos0 = h / ll
+        cos0 = hz / ll
         sin0 = rho / ll
-        theta0 = math.atan2(rho, h)
+        theta0 = math.atan2(rho, hz)
         if rho > _TINY:
             erx, ery = rx / rho, ry / rho
         else:
@@ -178,14 +220,16 @@ class SFPE(Estimator):
         k0 = i_g0 * gamma
         t_c = k0 * k0 / (2.0 * ic_g)
         far = rx * ux + ry * uy > _TINY
+        # convention 8: the chord A0 -> S lies on the plane's section by the impact plane
+        beta = 0.0 if slope is None else math.atan(slope.rise(ux, uy))
 
         diag: dict[str, object] = {
             "valid": True,
             "reason": "",
-            "anchor": np.array([ax, ay, z0]),
+            "anchor": np.array([ax, ay, az]),
             "step_direction": np.array([ux, uy, 0.0]),
             "plane_normal": np.array([nx, ny, 0.0]),
-            "dcm_ground": np.array([xix, xiy, z0]),
+            "dcm_ground": _lift(slope, xix, xiy, z0),
             "leg_length": ll,
             "theta0": theta0,
             "omega": omega,
@@ -205,49 +249,64 @@ class SFPE(Estimator):
             "xi_inside_sp": xi_inside,
             "iterations": 0,
         }
+        if slope is not None:
+            diag["beta"] = beta
+            diag["height"] = h
 
         if not far and e0 <= mgl:
             # Convention 6: no step; closest approach to A0 with the CMP held at A0.
             d_min = _pendulum.no_step_distance(l2, e0, m * g)
             diag["branch"] = "no_step"
             diag["d_min"] = d_min
-            return _on_segment(ax, ay, rx, ry, rho, d_min, z0, not g_inside, diag)
+            return _on_segment(ax, ay, rx, ry, rho, d_min, slope, z0, not g_inside, diag)
 
         qg = ml2 / ic_g
-        branch, angle, its = _pendulum.step_branch(
-            e0 / mgl, t_c / mgl, ml2 / i_w, qg, theta0, far
+        branch, angle, its = _pendulum.step_branch_slope(
+            e0 / mgl, t_c / mgl, ml2 / i_w, qg, theta0, far, beta
         )
         diag["branch"] = branch
         diag["iterations"] = its
         if branch == "turn_back":
             diag["theta_star"] = angle
             return _on_segment(
-                ax, ay, rx, ry, rho, ll * math.sin(angle), z0, not g_inside, diag
+                ax, ay, rx, ry, rho, ll * math.sin(angle), slope, z0, not g_inside, diag
             )
 
         s = math.sin(angle)
         s2 = s * s
         diag["alpha"] = angle
         diag["zeta"] = 1.0 - 2.0 * (ml2 / i_w) * s2
-        diag["psi"] = (1.0 - qg * s2) / (1.0 + qg * s2)
+        if slope is None:
+            diag["psi"] = (1.0 - qg * s2) / (1.0 + qg * s2)
+        else:  # eq. (10) with d+ d- = l^2 sin(theta+) sin(theta-)
+            sm = math.sin(angle - beta)
+            diag["psi"] = (1.0 - qg * math.sin(angle + beta) * sm) / (1.0 + qg * sm * sm)
         if branch == "no_root_beyond_leg_separation":
             diag["valid"] = False
             diag["reason"] = (
                 "sfpe: eq. (14) has no root for alpha in (0, pi/4]: the step needed is beyond "
                 "the model's leg separation pi/2; point is the alpha = pi/4 step (a lower bound)"
             )
-        elif branch == "no_root_step_now":
+        elif branch == "no_root_step_now" and slope is None:
             diag["valid"] = False
             diag["reason"] = (
                 "sfpe: C is beyond A0 and eq. (14) is positive at alpha = theta0: even a step "
                 "now makes the model fall back; point is the alpha = theta0 step (an upper bound)"
             )
+        elif branch == "no_root_step_now":
+            diag["valid"] = False
+            diag["reason"] = (
+                "sfpe: eq. (14) is positive at the earliest step the slope allows (the swing "
+                f"foot touching the plane now, alpha = {angle:.4g} rad, beta = {beta:.4g} rad): "
+                "even a step now makes the model fall back; point is that step (an upper bound)"
+            )
         d = 2.0 * ll * s
-        return BalancePoint(
-            point=np.array([ax + d * ux, ay + d * uy, z0]),
-            step_required=True,
-            diagnostics=diag,
-        )
+        if slope is None:
+            point = np.array([ax + d * ux, ay + d * uy, z0])
+        else:  # S = A0 + 2 l sin(alpha) (cos(beta) u + sin(beta) k), on the plane
+            dh = d * math.cos(beta)
+            point = slope.lift(ax + dh * ux, ay + dh * uy)
+        return BalancePoint(point=point, step_required=True, diagnostics=diag)
 
 
 def _inside(edges: list[tuple[float, float, float, float]], px: float, py: float) -> bool:
@@ -268,12 +327,48 @@ def _on_segment(
     ry: float,
     rho: float,
     dist: float,
+    slope: Slope | None,
     z0: float,
     step_required: bool,
     diag: dict[str, object],
 ) -> BalancePoint:
-    """Return the point at ``dist`` [m] from A0 on the segment A0 -> G (``(rx, ry) = G - A0``)."""
+    """Return the point at ``dist`` [m] from A0 on the segment A0 -> G (``(rx, ry) = G - A0``).
+
+    ``dist`` is horizontal (where G comes closest to A0); on a slope the point is lifted onto
+    the plane (``z0`` is used on flat ground only).
+    """
     px, py = _pendulum.segment_point(ax, ay, rx, ry, rho, dist)
     return BalancePoint(
-        point=np.array([px, py, z0]), step_required=step_required, diagnostics=diag
+        point=_lift(slope, px, py, z0), step_required=step_required, diagnostics=diag
+    )
+
+
+def _lift(slope: Slope | None, x: float, y: float, z0: float) -> np.ndarray:
+    """The ground point above (x, y): at ``z0`` on flat ground, on the plane on a slope."""
+    return np.array([x, y, z0]) if slope is None else slope.lift(x, y)
+
+
+def _unchart(slope: Slope | None, qx: float, qy: float) -> tuple[float, float]:
+    """Horizontal coordinates of a polygon-frame point (identity on flat ground)."""
+    return (qx, qy) if slope is None else slope.unchart(qx, qy)
+
+
+def _anchor_above_com(
+    slope: Slope | None, cx: float, cy: float, z0: float, ax: float, ay: float, az: float,
+    g_inside: bool,
+) -> BalancePoint:  # fmt: skip
+    """The flagged answer when the anchor is not below C (a steep slope far from C)."""
+    return BalancePoint(
+        point=_lift(slope, cx, cy, z0),
+        step_required=not g_inside,
+        diagnostics={
+            "branch": "anchor_above_com",
+            "valid": False,
+            "reason": (
+                f"sfpe: the anchor A0 ({ax:.4g}, {ay:.4g}, {az:.4g}) is not below the COM: "
+                "no inverted pendulum about it; point is G"
+            ),
+            "anchor": np.array([ax, ay, az]),
+            "g_inside_sp": g_inside,
+        },
     )

@@ -132,10 +132,13 @@ def test_trial_ids_of_trials_without_the_new_fields_are_unchanged() -> None:
     import hashlib
     import json
 
+    from bench.config import LATER_FIELDS
+
     plain = TrialConfig(model="compact")
     d = plain.to_dict()
     assert d["sensing"] == SensingConfig().to_dict() and d["push2"] is None  # recorded ...
-    del d["sensing"], d["push2"]  # ... but hashed only when set: the old id
+    for name in LATER_FIELDS:  # ... but hashed only when set: the old id (so are slopes)
+        del d[name]
     old = hashlib.sha1(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
     assert plain.trial_id == old[:16]
     delayed = TrialConfig(model="compact", sensing=SensingConfig(delay=0.01))
@@ -554,7 +557,7 @@ def test_the_sensing_perf_room_pairs_every_figure_with_mj_step() -> None:
 def test_a_table_written_before_the_new_columns_still_reads(tmp_path: Path, mini_path: str) -> None:
     row = run_trial(_cfg(mini_path)).row
     old = {k: v for k, v in row.items() if k not in schema.LATER_COLUMNS}
-    assert len(old) == len(row) - 22
+    assert len(old) == len(row) - 24  # 22 sensing and second-push columns, 2 of slopes
     df = schema.to_frame([old])
     assert df["state_delay_s"].tolist() == [0.0] and df["push2_outcome"].tolist() == [""]
     schema.write_table(df, tmp_path / "trials.parquet")
