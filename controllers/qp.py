@@ -93,6 +93,10 @@ class QPData:
         H: (n, n) symmetric positive-definite cost. c: (n,) linear cost.
         A: (m, n) constraint rows; lo, hi: (m,) their bounds; eq: (m,) True for equality rows.
         lb, ub: (n,) simple bounds; beq: (n,) True where ``lb == ub`` is meant as equality.
+        lower, upper: (n + m,) ``[lb; lo]`` and ``[ub; hi]``; lb, lo, ub, hi are views of
+            them (write those in place, never rebind them), so that a solver taking the
+            bounds in DAQP's layout (simple bounds first) reads them without a copy.
+        sense_eq: (n + m,) ``[beq; eq]`` (beq, eq are its views).
         select: None (solve the whole problem) or ``(variables, rows)`` index arrays of the
             sub-problem to solve: the left-out variables must be fixed at zero by their bounds
             and the left-out rows satisfied at zero (then the sub-problem has the same
@@ -108,12 +112,14 @@ class QPData:
         self.H = np.zeros((n, n))
         self.c = np.zeros(n)
         self.A = np.zeros((m, n))
-        self.lo = np.full(m, -INF)
-        self.hi = np.full(m, INF)
-        self.eq = np.zeros(m, dtype=bool)
-        self.lb = np.full(n, -INF)
-        self.ub = np.full(n, INF)
-        self.beq = np.zeros(n, dtype=bool)
+        # simple bounds first, then the rows, in one array each (DAQP's layout): the per-tick
+        # copies into the solver's arrays and one of the two crossed-bound tests go
+        self.lower = np.full(n + m, -INF)
+        self.upper = np.full(n + m, INF)
+        self.sense_eq = np.zeros(n + m, dtype=bool)
+        self.lb, self.lo = self.lower[:n], self.lower[n:]
+        self.ub, self.hi = self.upper[:n], self.upper[n:]
+        self.beq, self.eq = self.sense_eq[:n], self.sense_eq[n:]
         self.select: tuple[np.ndarray, np.ndarray] | None = None
 
     def to_problem(self):
@@ -176,20 +182,15 @@ class _DaqpArrays(_Backend):
         import daqp
 
         self._daqp = daqp
-        n, m = qp.n, qp.m
-        self.bu = np.zeros(n + m)
-        self.bl = np.zeros(n + m)
-        self.sense = np.zeros(n + m, dtype=c_int)
+        self.bu, self.bl = qp.upper, qp.lower  # of the QP being solved (set by _fill)
+        self.sense = np.zeros(qp.n + qp.m, dtype=c_int)
 
     def _fill(self, qp: QPData) -> None:
-        n = qp.n
-        self.bu[:n] = qp.ub
-        self.bu[n:] = qp.hi
-        self.bl[:n] = qp.lb
-        self.bl[n:] = qp.lo
-        self.sense[:n] = qp.beq
-        self.sense[n:] = qp.eq
-        self.sense *= 5
+        # QPData keeps [lb; lo] and [ub; hi] contiguous (DAQP's layout): the bounds are
+        # passed as they are (bound here, not copied), only the sense is converted
+        self.bu = qp.upper
+        self.bl = qp.lower
+        np.multiply(qp.sense_eq, 5, out=self.sense)
 
 
 class _DaqpWarm(_DaqpArrays):
@@ -627,7 +628,7 @@ class QPSolver:
     def solve(self, qp: QPData) -> QPResult:
         """Solve ``qp``; a solver exception or a non-finite answer is a failed result."""
         t0 = time.perf_counter()
-        if (qp.lb > qp.ub).any() or (qp.lo > qp.hi).any():
+        if (qp.lower > qp.upper).any():  # [lb; lo] > [ub; hi]: one test for both
             # crossed bounds: infeasible by inspection (ProxQP would iterate for seconds)
             return QPResult(None, False, "infeasible: a lower bound exceeds its upper bound",
                             time.perf_counter() - t0)
@@ -637,6 +638,6 @@ class QPSolver:
             self.backend.reset()
             x, status = None, f"{type(exc).__name__}: {exc}"
         dt = time.perf_counter() - t0
-        if x is not None and not np.all(np.isfinite(x)):
+        if x is not None and not np.isfinite(x).all():
             x, status = None, "non-finite solution"
         return QPResult(x, x is not None, status, dt)
