@@ -55,6 +55,7 @@ from .config import (  # noqa: E402
     parse_seeds,
 )
 from .limits import run_limits  # noqa: E402
+from .perf import table as perf_table  # noqa: E402
 from .report import make_report, plot_series  # noqa: E402
 from .sweep import check_writable, run_sweep, timestamp_dir  # noqa: E402
 from .trial import check_controller, run_trial  # noqa: E402
@@ -551,6 +552,21 @@ def build_parser() -> argparse.ArgumentParser:
         "--json", default=None, metavar="FILE",
         help="also write every figure (versions, machine, load) to FILE",
     )  # fmt: skip
+    p.add_argument(
+        "--model", action="append", default=None, metavar="NAME|PATH",
+        help="a further model (registered name or MJCF path, e.g. a Menagerie scene.xml) the "
+        "estimators and controller rooms also run on, after atlas and "
+        f"{', '.join(perf.MODELS)}; repeatable",
+    )  # fmt: skip
+    p.add_argument(
+        "--table", default=None, metavar="FILE",
+        help="measure nothing: print the Markdown performance table (the README's) of FILE, "
+        "a --json copy",
+    )  # fmt: skip
+    p.add_argument(
+        "--before", default=None, metavar="FILE",
+        help="with --table: an older --json copy, shown as a 'before' column",
+    )  # fmt: skip
 
     p = sub.add_parser(
         "paper",
@@ -1027,8 +1043,28 @@ def _cmd_compare(a: argparse.Namespace) -> int:
     return 0
 
 
+def _perf_doc(option: str, path: str) -> dict[str, Any]:
+    """A ``bench perf --json`` copy, read for ``--table``/``--before``."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"{option}: cannot read '{path}' ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise ConfigError(f"{option}: '{path}' is not JSON ({exc})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("rooms"), dict):
+        raise ConfigError(f"{option}: '{path}' is not a bench perf --json copy (no 'rooms')")
+    return doc
+
+
 def _cmd_perf(a: argparse.Namespace) -> int:
-    perf.run(a.what, trials=a.trials, json_path=a.json)
+    if a.before is not None and a.table is None:
+        raise ConfigError("--before: only valid with --table")
+    if a.table is not None:
+        before = None if a.before is None else _perf_doc("--before", a.before)
+        print(perf_table.markdown(_perf_doc("--table", a.table), before))
+        return 0
+    models = [*perf.MODELS, *(a.model or [])]
+    perf.run(a.what, trials=a.trials, json_path=a.json, models=models)
     return 0
 
 

@@ -107,3 +107,52 @@ def test_preconditioned_solvers_answer_the_recorded_stepping_qps_as_daqp() -> No
     for name, row in table.items():
         assert row["failures"] == 0, name
         assert row["max_tau_dev_rel"] < 1e-3, (name, row["max_tau_dev_rel"])
+
+
+def _doc(tick_ratio: float) -> dict[str, object]:
+    fig = {"key": "tick", "label": "tick", "value": 400.0, "unit": "us", "ratio": tick_ratio,
+           "target": 8.0, "met": tick_ratio <= 8.0}  # fmt: skip
+    rooms = {name: {"figures": {"tick": fig}} for name in ("controller", "controller@compact")}
+    return {"date": "2026-12-15", "environment": {"git_commit": "abc"},
+            "load_average_start": [1.0, 1.0, 1.0], "rooms": rooms}  # fmt: skip
+
+
+def test_table_option_prints_the_readme_table_of_json_copies(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from bench import cli
+
+    after, before = tmp_path / "after.json", tmp_path / "before.json"
+    after.write_text(json.dumps(_doc(7.5)))
+    before.write_text(json.dumps(_doc(17.5)))
+    assert cli.main(["perf", "--table", str(after), "--before", str(before)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("| what | before | measured | target |")
+    assert "| control tick as the harness pays it (atlas, 1 kHz) | 400 us = 17.50x | " \
+           "400 us = 7.50x | <= 8x: met |" in out
+    assert "control tick as the harness pays it (compact)" in out and "git abc" in out
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["perf", "--before", "b.json"], "--before: only valid with --table"),
+        (["perf", "--table", "missing.json"],
+         "--table: cannot read 'missing.json' (No such file or directory)"),
+    ],
+)  # fmt: skip
+def test_table_option_errors_are_one_line(
+    args: list[str], message: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:  # fmt: skip
+    from bench import cli
+
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(args) == 2
+    assert capsys.readouterr().err.strip() == f"bench perf: error: {message}"
+
+
+def test_further_models_are_labelled_by_name_or_file() -> None:
+    assert perf.label("compact") == "compact"
+    assert perf.label("/x/booster_t1/scene.xml") == "booster_t1"
+    assert perf.label("/x/robots/g1.xml") == "g1"

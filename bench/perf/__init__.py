@@ -11,6 +11,11 @@ One module per room, each ``run(...) -> Room``:
 - :mod:`~bench.perf.truth`: one state's ground truth (``bench truth``): rollouts per state,
   its wall time on 2 workers, and how the cost grows with the search's resolution.
 
+The model rooms (``estimators``, ``controller``) run on the first model (the room keys above)
+and again on every further model (``models``: compact by default, plus any MJCF path given with
+``bench perf --model PATH``), keyed ``<room>@<label>`` (``controller@compact``); the further
+models' controller rooms leave out the solver replay (the tick and its parts only).
+
 The machine is shared and noisy: every figure is a median, and its ratio to a raw ``mj_step``
 of the same model timed next to it in the same run (interleaved, paired) is what compares across
 runs; each room prints the machine's load average before and after it. ``json_path`` keeps every
@@ -25,7 +30,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +43,7 @@ from . import controller, estimators, harness, state
 from . import truth as truth_room
 from .common import Figure, Room, format_room, load_average
 
-__all__ = ["ROOMS", "WHAT", "Figure", "Room", "run"]
+__all__ = ["MODELS", "MODEL_ROOMS", "ROOMS", "WHAT", "Figure", "Room", "label", "run"]
 
 #: Room name -> ``f(model, trials) -> Room`` (``model`` is the harness room's sweep's own).
 ROOMS: dict[str, Callable[[str, int], Room]] = {
@@ -49,6 +54,24 @@ ROOMS: dict[str, Callable[[str, int], Room]] = {
     "truth": lambda model, trials: truth_room.run(model),
 }
 WHAT = (*ROOMS, "all")
+#: Rooms repeated on every further model, ``f(model) -> Room``.
+MODEL_ROOMS: dict[str, Callable[[str], Room]] = {
+    "estimators": lambda model: estimators.run(model),
+    "controller": lambda model: controller.run(model, replay=0),
+}
+#: The further models of ``bench perf`` by default.
+MODELS = ("compact",)
+
+
+def label(model: str) -> str:
+    """Short name of ``model``: a registered name as it is, an MJCF path by its file's stem.
+
+    A Menagerie-style ``<robot>/scene.xml`` is named by its folder.
+    """
+    path = Path(model)
+    if not model.endswith(".xml"):
+        return model
+    return path.parent.name if path.stem == "scene" and path.parent.name else path.stem
 
 
 def _check(what: str, trials: int, json_path: str | Path | None) -> Path | None:
@@ -88,9 +111,11 @@ def _write_json(path: Path, doc: dict[str, Any]) -> None:
         raise ConfigError(f"--json: cannot write to '{path}' ({exc.strerror})") from None
 
 
-def _room(name: str, model: str, trials: int) -> Room:
+def _room(name: str, model: str, trials: int, further: bool = False) -> Room:
     load0, t0 = load_average(), time.perf_counter()
-    room = ROOMS[name](model, trials)
+    room = MODEL_ROOMS[name](model) if further else ROOMS[name](model, trials)
+    if further:
+        room.name = f"{name}@{label(model)}"
     room.load, room.wall_s = (load0, load_average()), time.perf_counter() - t0
     print(format_room(room), flush=True)
     return room
@@ -98,7 +123,7 @@ def _room(name: str, model: str, trials: int) -> Room:
 
 def run(
     what: str = "all", trials: int = 4, json_path: str | Path | None = None, *,
-    model: str = "atlas",
+    model: str = "atlas", models: Sequence[str] = (),
 ) -> dict[str, Room]:  # fmt: skip
     """Measure the rooms named by ``what``, print their tables and, optionally, keep a JSON copy.
 
@@ -107,6 +132,8 @@ def run(
         trials: Trials per measurement of the harness room.
         json_path: File to write every figure to (JSON; overwritten).
         model: Model of the estimators, state and controller rooms.
+        models: Further models (registered names or MJCF paths) the :data:`MODEL_ROOMS` among
+            ``what`` run on too, keyed ``<room>@<label>``.
 
     Returns:
         Room name -> :class:`Room`.
@@ -121,9 +148,14 @@ def run(
         f"bench perf {what}: git {env['git_commit']}, {env['machine']['cpu']}, "
         f"{env['machine']['usable_cpus']} usable cores; load average {start[0]:.2f} (1 min)"
     )
-    rooms = {n: _room(n, model, trials) for n in (ROOMS if what == "all" else (what,))}
+    names = list(ROOMS if what == "all" else (what,))
+    rooms = {n: _room(n, model, trials) for n in names}
+    for other in dict.fromkeys(m for m in models if m != model):
+        for n in (n for n in names if n in MODEL_ROOMS):
+            room = _room(n, other, trials, further=True)
+            rooms[room.name] = room
     if path is not None:
-        doc = {"what": what, "trials": trials, "model": model,
+        doc = {"what": what, "trials": trials, "model": model, "models": list(models),
                "date": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
                "environment": env, "load_average_start": list(start),
                "rooms": {n: r.to_dict() for n, r in rooms.items()}}  # fmt: skip

@@ -1,19 +1,18 @@
 """The README's performance table, regenerated from a ``bench perf all --json FILE`` copy.
 
-``python -m bench.perf.table FILE [BEFORE]`` prints the Markdown table (one row per headline
-figure: its value, its paired ratio to one raw ``mj_step`` and its target); with a second file
-(an older run) a ``before`` column is added, so two versions are compared from their own JSON
-copies. Only figures present in the file are printed (a room that was not run is left out).
+``bench perf --table FILE [--before BEFORE]`` prints the Markdown table (one row per headline
+figure: its value, its paired ratio to one raw ``mj_step`` and its target); with ``--before``
+(an older run's copy) a ``before`` column is added, so two versions are compared from their own
+JSON copies. The CLI (``bench.cli``) reads the files; this module only formats. Only figures
+present in a file are printed (a room that was not run is left out); the further models'
+rooms (``controller@compact``, ...) add their tick, its parts and the estimators' figure.
 """
 
 from __future__ import annotations
 
-import json
-import sys
-from pathlib import Path
 from typing import Any
 
-__all__ = ["ROWS", "markdown"]
+__all__ = ["MODEL_ROWS", "ROWS", "markdown"]
 
 #: (room, figure key, label) of the table's rows, in order.
 ROWS: tuple[tuple[str, str, str], ...] = (
@@ -34,6 +33,31 @@ ROWS: tuple[tuple[str, str, str], ...] = (
     ("harness", "trials_per_min_pool", "trials/min/worker, 2-worker pool"),
     ("harness", "speedup", "2-worker speed-up"),
 )
+
+#: (room, figure key, label) of the rows repeated per further model (``<room>@<label>``).
+MODEL_ROWS: tuple[tuple[str, str, str], ...] = (
+    ("controller", "tick", "control tick as the harness pays it ({model})"),
+    ("controller", "extraction", "... state extraction"),
+    ("controller", "estimators", "... every registered estimator"),
+    ("controller", "quantities", "... MuJoCo quantities"),
+    ("controller", "build", "... QP build and torques"),
+    ("controller", "solve", "... QP solve"),
+    ("estimators", "all_fresh", "all estimators, a new state per tick ({model})"),
+)
+
+
+def _rows(*docs: dict[str, Any] | None) -> list[tuple[str, str, str]]:
+    """:data:`ROWS`, then :data:`MODEL_ROWS` for every further model of any of ``docs``."""
+    further: dict[str, None] = {}
+    for doc in docs:
+        for key in (doc or {}).get("rooms", {}):
+            if "@" in key:
+                further[key.split("@", 1)[1]] = None
+    rows = list(ROWS)
+    for model in further:
+        rows += [(f"{room}@{model}", key, text.format(model=model))
+                 for room, key, text in MODEL_ROWS]  # fmt: skip
+    return rows
 
 
 def _cell(fig: dict[str, Any] | None) -> str:
@@ -67,10 +91,11 @@ def markdown(doc: dict[str, Any], before: dict[str, Any] | None = None) -> str:
     """
     head = ["what", *(["before"] if before else []), "measured", "target"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for room, key, label in ROWS:
+    for room, key, label in _rows(doc, before):
         fig = _figure(doc, room, key)
-        if fig is None:
+        if fig is None and _figure(before or {}, room, key) is None:
             continue
+        fig = fig or {}
         target = fig.get("target")
         met = fig.get("met")
         sign = ">=" if key == "speedup" else "<="
@@ -89,17 +114,3 @@ def markdown(doc: dict[str, Any], before: dict[str, Any] | None = None) -> str:
                  "run.")  # fmt: skip
     return "\n".join(lines)
 
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m bench.perf.table FILE [BEFORE]``: print the table."""
-    args = sys.argv[1:] if argv is None else argv
-    if not 1 <= len(args) <= 2:
-        print("usage: python -m bench.perf.table FILE [BEFORE]", file=sys.stderr)
-        return 2
-    docs = [json.loads(Path(a).read_text()) for a in args]
-    print(markdown(docs[0], docs[1] if len(docs) > 1 else None))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
