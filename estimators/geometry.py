@@ -20,6 +20,31 @@ __all__ = ["ConvexPolygon", "convex_hull"]
 
 
 
+def _sorted_if_apart(flat: list[list[float]], tol: float) -> list[tuple[float, float]] | None:
+    """The points sorted, when no two are within ``2 tol`` of each other in both x and y.
+
+    Two points of one ``tol`` grid cell of :func:`convex_hull` differ by at most ``tol`` (up to
+    rounding) in each coordinate, so then every cell holds one point and the cells' dedupe
+    would keep them all: its result is exactly this sorted list. A support polygon's sole
+    corners are centimetres apart, so this is the common case, and it costs a sort and one
+    pass instead of a dictionary of rounded keys. None (take the dedupe) when two points are
+    that close, or for a non-finite or huge (``>= 1e15``) coordinate.
+    """
+    pts = sorted(map(tuple, flat))
+    lim = 2.0 * tol
+    n = len(pts)
+    for i in range(n):
+        x0, y0 = pts[i]
+        if not (-1e15 < x0 < 1e15 and -1e15 < y0 < 1e15):  # NaN fails too
+            return None
+        j = i + 1
+        while j < n and pts[j][0] - x0 < lim:
+            if abs(pts[j][1] - y0) < lim:
+                return None
+            j += 1
+    return pts  # type: ignore[return-value]
+
+
 def convex_hull(points: ArrayLike, tol: float = 1e-9) -> np.ndarray:
     """Counter-clockwise convex hull of 2D points, collinear and duplicate points removed.
 
@@ -36,21 +61,24 @@ def convex_hull(points: ArrayLike, tol: float = 1e-9) -> np.ndarray:
     """
     arr = np.asarray(points, dtype=float).reshape(-1, 2)
     flat = arr.tolist()
-    # Near-duplicates collapse onto the first point of their tol grid cell (input coordinates
-    # are kept). Comparing only neighbours in sorted order misses near-duplicates that sort
-    # apart, e.g. (0, 0), (0, 1), (1e-20, 0), which then broke the chain below.
-    inv = 1.0 / tol
-    cells: dict[tuple[int, int], tuple[float, float]] = {}
-    try:
-        for x, y in flat:
-            cells.setdefault((round(x * inv), round(y * inv)), (x, y))
-    except (ValueError, OverflowError):
-        # round() refuses NaN and infinity: the finiteness check runs only then
-        for x, y in flat:
-            if not (math.isfinite(x) and math.isfinite(y)):
-                raise InvalidState(f"must be finite, got {flat}") from None
-        raise
-    pts = sorted(cells.values())
+    pts = _sorted_if_apart(flat, tol)
+    if pts is None:
+        # Near-duplicates collapse onto the first point of their tol grid cell (input
+        # coordinates are kept). Comparing only neighbours in sorted order misses
+        # near-duplicates that sort apart, e.g. (0, 0), (0, 1), (1e-20, 0), which then broke
+        # the chain below.
+        inv = 1.0 / tol
+        cells: dict[tuple[int, int], tuple[float, float]] = {}
+        try:
+            for x, y in flat:
+                cells.setdefault((round(x * inv), round(y * inv)), (x, y))
+        except (ValueError, OverflowError):
+            # round() refuses NaN and infinity: the finiteness check runs only then
+            for x, y in flat:
+                if not (math.isfinite(x) and math.isfinite(y)):
+                    raise InvalidState(f"must be finite, got {flat}") from None
+            raise
+        pts = sorted(cells.values())
     if len(pts) < 3:
         raise InvalidState(f"needs at least 3 distinct points, got {len(pts)}: {flat}")
     # Andrew's monotone chain; the left-turn test is inlined (this runs every control tick).

@@ -180,12 +180,13 @@ class CentroidalState:
         vals += angular_momentum.tolist()
         if cop is not None:
             vals += cop.tolist()
-        for x in vals:
-            if not math.isfinite(x):
-                return cls(
-                    mass, com, com_vel, angular_momentum, inertia, support_polygon, cop,
-                    gravity, ground_point, ground_normal, time,
-                )  # fmt: skip
+        # one test for all: a NaN or an infinity makes the sum non-finite (so does an overflow
+        # of huge finite values: the validating constructor then decides, as for a NaN)
+        if not math.isfinite(sum(vals)):
+            return cls(
+                mass, com, com_vel, angular_momentum, inertia, support_polygon, cop,
+                gravity, ground_point, ground_normal, time,
+            )  # fmt: skip
         _check_inertia(inertia)
         nx, ny, nz = ground_normal.tolist()
         norm = math.sqrt(nx * nx + ny * ny + nz * nz)

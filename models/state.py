@@ -285,6 +285,9 @@ class StateExtractor:
         self._foot_pos = np.zeros((nf, 3))
         self._foot_pos_b = self._foot_pos[:, None, :]
         self._all_feet = np.ones(nf, dtype=bool)
+        # support_points: per touching pattern, the flat positions of the x, y of its corners
+        # in the corner buffer (one take per tick instead of a mask, a slice and a copy)
+        self._support_idx: dict[bytes | None, np.ndarray] = {}
 
         # -- inertia: I9 = W @ cinert.ravel(), summing the rows of the robot's bodies --------
         in_tree = np.flatnonzero(m.body_rootid == root)
@@ -495,8 +498,14 @@ class StateExtractor:
 
         The sole corners of the touching feet (all feet when airborne), projected on the floor.
         """
-        sel = self._all_feet if self.contacts.airborne else self.contacts.touching
-        return self._corner_buf[sel][:, :, :2].reshape(-1, 2)
+        ct = self.contacts
+        key = None if ct.airborne else ct.touching.tobytes()
+        idx = self._support_idx.get(key)
+        if idx is None:
+            sel = self._all_feet if key is None else ct.touching
+            flat = np.arange(self._corner_buf.size).reshape(self._corner_buf.shape)
+            idx = self._support_idx[key] = flat[sel][:, :, :2].ravel()
+        return self._corner_buf.take(idx).reshape(-1, 2)
 
     def foot_corners(self) -> np.ndarray:
         """(n_feet, 4, 3) world sole corners [m] of every foot (view, overwritten per tick)."""
