@@ -381,9 +381,9 @@ class BalanceController:
         points: Mapping[str, BalancePoint], t_start: float,
     ) -> TickInfo:  # fmt: skip
         cfg, q = self.cfg, self.quant
-        if self.diverged or not (
-            np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
-        ):
+        # one test for both: a NaN or an infinity makes the sum non-finite (so would an overflow
+        # of absurdly large finite values, also a divergence)
+        if self.diverged or not math.isfinite(data.qpos.sum() + data.qvel.sum()):
             self.diverged = True
             data.ctrl[:] = 0.0
             info = self._info(data, None, {}, "held", 0.0, None, "diverged: NaN in the state")

@@ -383,15 +383,20 @@ class JointLimitBounds:
         self.hi = np.zeros(len(self.dofs))
         self._pred = np.zeros(len(self.dofs))
         self._vel = np.zeros(len(self.dofs))
+        self._reset_qp: QPData | None = None  # the QP whose qdd bounds were last reset
 
     def write(
         self, qp: QPData, qpos: np.ndarray, qvel: np.ndarray, *, enforce: bool = True
     ) -> None:
         """Acceleration bounds of the limited dofs (free dofs unbounded)."""
         nv = len(qvel)
-        qp.lb[:nv] = -INF
-        qp.ub[:nv] = INF
-        qp.beq[:nv] = False
+        # these bounds own the qdd part of lb/ub/beq: after one full reset of a QP, enforced
+        # writes only overwrite the limited dofs (the others stay -INF/INF, not equalities)
+        if qp is not self._reset_qp or not enforce:
+            qp.lb[:nv] = -INF
+            qp.ub[:nv] = INF
+            qp.beq[:nv] = False
+            self._reset_qp = qp
         if not enforce or len(self.dofs) == 0:
             return
         T = self.T

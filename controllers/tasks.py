@@ -116,6 +116,7 @@ class TaskStack:
         self._H = np.zeros((self.n, self.n))
         self._c = np.zeros(self.n)
         self._leg_cols: dict[int, np.ndarray] = {}  # per foot: its leg's dof columns
+        self._foot_zero = [True, True]  # the foot blocks' rows are all zero (as built)
 
     # -- per-task row writers ---------------------------------------------------------------
     def momentum(
@@ -177,9 +178,12 @@ class TaskStack:
         """
         b = self.blocks[f"foot{i}"]
         if J is None:
-            self.J[b] = 0.0
-            self.r[b] = 0.0
+            if not self._foot_zero[i]:  # a stance foot's rows stay zero until it swings
+                self.J[b] = 0.0
+                self.r[b] = 0.0
+                self._foot_zero[i] = True
             return
+        self._foot_zero[i] = False
         cols = self._leg_cols.get(i)
         if cols is None:
             cols = self._leg_cols[i] = 6 + np.flatnonzero(np.any(J[:, 6:] != 0.0, axis=0))
