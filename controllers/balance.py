@@ -538,7 +538,7 @@ class BalanceController:
             np.maximum(self.tau, lay.tau_min, out=self.tau)
         else:
             x = None
-        data.ctrl[:] = self.tau / lay.act_gear
+        np.divide(self.tau, lay.act_gear, out=data.ctrl)  # no temporary
         return res_ok, x, status, solve_time, sstat
 
     # ------------------------------------------------------------------------------------

@@ -117,6 +117,10 @@ class TaskStack:
         self._c = np.zeros(self.n)
         self._leg_cols: dict[int, np.ndarray] = {}  # per foot: its leg's dof columns
         self._foot_zero = [True, True]  # the foot blocks' rows are all zero (as built)
+        self._orient = {
+            name: (self.J[self.blocks[name], :nv], self.r[self.blocks[name]], sw)
+            for name, sw in (("pelvis", self.sw_pelvis), ("torso", self.sw_torso))
+        }
 
     # -- per-task row writers ---------------------------------------------------------------
     def momentum(
@@ -155,15 +159,13 @@ class TaskStack:
             kp: Stiffness [1/s^2].
             kd: Damping [1/s].
         """
-        b = self.blocks[name]
-        s = self.sw_pelvis if name == "pelvis" else self.sw_torso
-        np.multiply(s, J_r, out=self.J[b, : self.nv])
+        rows, rr, s = self._orient[name]  # (3, nv) view of J, (3,) view of r, sqrt(w)
+        np.multiply(s, J_r, out=rows)
         # s (kp e - kd w - Jdot qd), per component on floats (same operations, same order)
         e = _orientation_error(R, R_des)
-        r0 = b.start
-        rr = self.r
-        for k, (wk, jk) in enumerate(zip(w.tolist(), Jdqd_r.tolist(), strict=True)):
-            rr[r0 + k] = s * ((kp * e[k] - kd * wk) - jk)
+        (w0, w1, w2), (j0, j1, j2) = w.tolist(), Jdqd_r.tolist()
+        rr[:] = (s * ((kp * e[0] - kd * w0) - j0), s * ((kp * e[1] - kd * w1) - j1),
+                 s * ((kp * e[2] - kd * w2) - j2))  # fmt: skip
 
     def foot(self, i: int, J: np.ndarray | None, Jdqd: np.ndarray, a_des: np.ndarray) -> None:
         """6D foot acceleration ``J qdd + Jdot qd = a_des`` (``J=None``: no task, zero rows).

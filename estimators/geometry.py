@@ -219,8 +219,7 @@ class ConvexPolygon:
     def contains(self, p: ArrayLike, tol: float = 0.0) -> bool:
         """True when ``p`` is inside the polygon or within ``tol`` [m] outside it."""
         px, py = float(p[0]), float(p[1])  # type: ignore[index, arg-type]
-        for x0, y0, x1, y1 in self._edges:
-            ex, ey = x1 - x0, y1 - y0
+        for x0, y0, ex, ey, _, _ in self._lines:  # ex, ey = x1 - x0, y1 - y0, cached
             if ex * (py - y0) - ey * (px - x0) < 0.0:
                 return self.signed_distance(p) >= -tol
         return True
@@ -254,8 +253,7 @@ class ConvexPolygon:
         if dx * dx + dy * dy < 1e-24:
             return None
         t_far = -math.inf
-        for x0, y0, x1, y1 in self._edges:
-            ex, ey = x1 - x0, y1 - y0
+        for x0, y0, ex, ey, _, _ in self._lines:  # ex, ey = x1 - x0, y1 - y0, cached
             den = dx * ey - dy * ex
             if abs(den) < 1e-15:
                 continue
