@@ -272,21 +272,22 @@ class Quantities:
         nv = layout.nv
         self.M = np.zeros((nv, nv))
         self.h = np.zeros(nv)
-        self.J_foot = np.zeros((2, 6, nv))
-        self.Jdot_foot = np.zeros((2, 6, nv))
-        self.Jdqd_foot = np.zeros((2, 6))
-        self.v_foot = np.zeros((2, 6))
+        # J and Jdot of the feet in one array, J qd and Jdot qd in another: one product per tick
+        self._JJ = np.zeros((2, 2, 6, nv))
+        self.J_foot, self.Jdot_foot = self._JJ[0], self._JJ[1]
+        self._JJqd = np.zeros((2, 2, 6))
+        self.v_foot, self.Jdqd_foot = self._JJqd[0], self._JJqd[1]
         self.sole_pos = np.zeros((2, 3))
         self.foot_rot = np.zeros((2, 3, 3))
         self.corner_pos = np.zeros((2, 4, 3))
         self.lever = np.zeros((2, 4, 3))
         self.Jc = np.zeros((2, 4, 3, nv))
-        self.J_pelvis = np.zeros((6, nv))
-        self.J_torso = np.zeros((6, nv))
-        self.Jdot_torso = np.zeros((6, nv))
-        self.Jdqd_torso_r = np.zeros(3)
-        self.w_pelvis = np.zeros(3)
-        self.w_torso = np.zeros(3)
+        # likewise the pelvis and torso Jacobians and the torso's Jdot, and their products with qd
+        self._rot3 = np.zeros((3, 6, nv))
+        self.J_pelvis, self.J_torso, self.Jdot_torso = self._rot3[0], self._rot3[1], self._rot3[2]
+        self._rot3_r = self._rot3[:, 3:]  # the rotational rows (3, 3, nv)
+        self._rot3_qd = np.zeros((3, 3))
+        self.w_pelvis, self.w_torso, self.Jdqd_torso_r = self._rot3_qd
         self.R_pelvis = np.zeros((3, 3))
         self.R_torso = np.zeros((3, 3))
         self._tmp = np.zeros((2, 4, 3, nv))
@@ -356,8 +357,7 @@ class Quantities:
         for jp, jr, jdp, jdr, pos, b in self._foot_views:
             mujoco.mj_jac(m, data, jp, jr, pos, b)
             mujoco.mj_jacDot(m, data, jdp, jdr, pos, b)
-        np.matmul(self.Jdot_foot, qd, out=self.Jdqd_foot)
-        np.matmul(self.J_foot, qd, out=self.v_foot)
+        np.matmul(self._JJ, qd, out=self._JJqd)  # v_foot = J qd, Jdqd_foot = Jdot qd
         # corners: world lever arms from the sole centres, J_c = J_p - [r]x J_r, both feet at once
         np.matmul(self._corner_rel, self._foot_rot_t, out=self.lever)
         np.add(self.lever, self._sole_b, out=self.corner_pos)
@@ -371,9 +371,8 @@ class Quantities:
         pb, tb = lay.pelvis, lay.torso
         mujoco.mj_jacBody(m, data, None, self._J_pelvis_r, pb)
         self.R_pelvis[:] = data.xmat[pb].reshape(3, 3)
-        np.dot(self._J_pelvis_r, qd, out=self.w_pelvis)
         mujoco.mj_jacBody(m, data, None, self._J_torso_r, tb)
         mujoco.mj_jacDot(m, data, None, self._Jdot_torso_r, data.xpos[tb], tb)
-        np.dot(self._Jdot_torso_r, qd, out=self.Jdqd_torso_r)
         self.R_torso[:] = data.xmat[tb].reshape(3, 3)
-        np.dot(self._J_torso_r, qd, out=self.w_torso)
+        # w_pelvis, w_torso and the torso's Jdot qd in one product
+        np.matmul(self._rot3_r, qd, out=self._rot3_qd)
