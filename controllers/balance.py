@@ -54,6 +54,7 @@ from .tasks import PostureTask, TaskStack, _orientation_error
 __all__ = ["BalanceController", "TickInfo"]
 
 _FAULTS = ("torque_limits", "conflict", "solver_error")
+_add = np.add.reduce  # the sum without ndarray.sum's Python-level wrapper
 
 
 @dataclass(kw_only=True)
@@ -383,7 +384,7 @@ class BalanceController:
         cfg, q = self.cfg, self.quant
         # one test for both: a NaN or an infinity makes the sum non-finite (so would an overflow
         # of absurdly large finite values, also a divergence)
-        if self.diverged or not math.isfinite(data.qpos.sum() + data.qvel.sum()):
+        if self.diverged or not math.isfinite(_add(data.qpos) + _add(data.qvel)):
             self.diverged = True
             data.ctrl[:] = 0.0
             info = self._info(data, None, {}, "held", 0.0, None, "diverged: NaN in the state")

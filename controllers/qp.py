@@ -49,6 +49,7 @@ the table): OSQP, ProxQP and DAQP 0 failures, torques within 2e-4 of the peak of
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from ctypes import c_int
@@ -63,6 +64,9 @@ from estimators.errors import ConfigError
 __all__ = ["INF", "QPData", "QPResult", "QPSolver"]
 
 INF = 1e30
+# reductions without ndarray.any/sum's Python-level wrappers (called every tick)
+_any = np.logical_or.reduce
+_add = np.add.reduce
 
 
 class QPResult(NamedTuple):
@@ -628,7 +632,7 @@ class QPSolver:
     def solve(self, qp: QPData) -> QPResult:
         """Solve ``qp``; a solver exception or a non-finite answer is a failed result."""
         t0 = time.perf_counter()
-        if (qp.lower > qp.upper).any():  # [lb; lo] > [ub; hi]: one test for both
+        if _any(qp.lower > qp.upper):  # [lb; lo] > [ub; hi]: one test for both
             # crossed bounds: infeasible by inspection (ProxQP would iterate for seconds)
             return QPResult(None, False, "infeasible: a lower bound exceeds its upper bound",
                             time.perf_counter() - t0)
@@ -638,6 +642,6 @@ class QPSolver:
             self.backend.reset()
             x, status = None, f"{type(exc).__name__}: {exc}"
         dt = time.perf_counter() - t0
-        if x is not None and not np.isfinite(x).all():
+        if x is not None and not math.isfinite(_add(x)):  # NaN, inf (or overflow): not finite
             x, status = None, "non-finite solution"
         return QPResult(x, x is not None, status, dt)
