@@ -105,12 +105,16 @@ def markdown(doc: dict[str, Any], before: dict[str, Any] | None = None) -> str:
         old = [_cell(_figure(before, room, key))] if before else []
         cells = [label, *old, _cell(fig), tgt]
         lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    runs = [("Run", doc)] if before is None else [("Before: run", before), ("measured: run", doc)]
+    lines.append("; ".join(f"{what} {_run_line(d)}" for what, d in runs) + "; ratios are paired "
+                 "with a raw mj_step timed next to each figure in the same run.")  # fmt: skip
+    return "\n".join(lines)
+
+
+def _run_line(doc: dict[str, Any]) -> str:
     env = doc.get("environment", {})
     load = doc.get("load_average_start", [None])[0]
-    lines.append("")
-    lines.append(f"Run of {doc.get('date', '?')}, git {env.get('git_commit', '?')}, "
-                 f"load average {load if load is None else round(load, 2)} at its start; "
-                 "ratios are paired with a raw mj_step timed next to each figure in the same "
-                 "run.")  # fmt: skip
-    return "\n".join(lines)
+    return (f"of {doc.get('date', '?')}, git {env.get('git_commit', '?')}, load "
+            f"average {load if load is None else round(load, 2)} at its start")  # fmt: skip
 
