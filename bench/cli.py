@@ -55,6 +55,7 @@ from .config import (  # noqa: E402
     parse_seeds,
 )
 from .limits import run_limits  # noqa: E402
+from .perf import check as perf_check  # noqa: E402
 from .perf import table as perf_table  # noqa: E402
 from .report import make_report, plot_series  # noqa: E402
 from .sweep import check_writable, run_sweep, timestamp_dir  # noqa: E402
@@ -567,6 +568,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--before", default=None, metavar="FILE",
         help="with --table: an older --json copy, shown as a 'before' column",
     )  # fmt: skip
+    p.add_argument(
+        "--record-torques", default=None, metavar="FILE",
+        help="measure nothing: run a few short trials and keep every tick's torques, "
+        "estimator points and the outcomes in FILE (.npz; keep it out of the repository)",
+    )  # fmt: skip
+    p.add_argument(
+        "--check-torques", default=None, metavar="FILE",
+        help="measure nothing: run the --record-torques trials again and compare with FILE "
+        "(torques within 1e-9 of their peak, same outcomes); exit status 1 when they differ",
+    )  # fmt: skip
 
     p = sub.add_parser(
         "paper",
@@ -1059,6 +1070,15 @@ def _perf_doc(option: str, path: str) -> dict[str, Any]:
 def _cmd_perf(a: argparse.Namespace) -> int:
     if a.before is not None and a.table is None:
         raise ConfigError("--before: only valid with --table")
+    if a.record_torques is not None:
+        print("\n".join(perf_check.record(a.record_torques)))
+        print(f"torques recorded to {a.record_torques}")
+        return 0
+    if a.check_torques is not None:
+        same, lines = perf_check.compare(a.check_torques)
+        print("\n".join(lines))
+        print("torques identical to the recording" if same else "torques DIFFER from the recording")
+        return 0 if same else 1
     if a.table is not None:
         before = None if a.before is None else _perf_doc("--before", a.before)
         print(perf_table.markdown(_perf_doc("--table", a.table), before))

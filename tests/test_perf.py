@@ -156,3 +156,26 @@ def test_further_models_are_labelled_by_name_or_file() -> None:
     assert perf.label("compact") == "compact"
     assert perf.label("/x/booster_t1/scene.xml") == "booster_t1"
     assert perf.label("/x/robots/g1.xml") == "g1"
+
+
+def test_torque_check_passes_on_the_same_code_and_catches_a_change(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import numpy as np
+
+    from bench.config import PushConfig, TrialConfig
+    from bench.perf import check
+
+    trial = TrialConfig(model="atlas", duration=0.05, settle_max=0.0,
+                        push=PushConfig(kind="velocity", magnitude=0.3, start=0.01))  # fmt: skip
+    monkeypatch.setattr(check, "TRIALS", {"short": trial})
+    path = tmp_path / "torques.npz"
+    assert check.record(path)[0].startswith("short: ")
+    ok, lines = check.compare(path)
+    assert ok and lines[0].startswith("short: max |dtau|/peak 0.000e+00")
+    assert lines[0].endswith("ok")
+    arrays = dict(np.load(path))
+    arrays["short/tau"] = arrays["short/tau"] * (1.0 + 1e-6)  # a change far above 1e-9 of peak
+    np.savez(path, **arrays)
+    ok, lines = check.compare(path)
+    assert not ok and lines[0].endswith("DIFFERENT")
