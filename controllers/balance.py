@@ -194,6 +194,7 @@ class BalanceController:
         self._corners8 = q.corner_pos.reshape(8, 3)
         self._H_diag = qp.H.reshape(-1)[:: pl.n + 1]  # writable view of diag(H)
         self._A_tau = qp.A[pl.tau]  # (na, n) view (pl.tau is a slice)
+        self._c_post = np.zeros(lay.na)  # the posture task's linear cost
         self._J_pelvis_r = q.J_pelvis[3:]
         self._J_torso_r = q.J_torso[3:]
         self._fault: str | None = None
@@ -464,7 +465,8 @@ class BalanceController:
         ts.accumulate(qp.H, qp.c)
         self._H_diag += self.diag
         self.t_post.reference_acceleration(data.qpos, data.qvel)
-        qp.c[self.act] -= self.t_post.weight * self.t_post.qdd_ref
+        np.multiply(self.t_post.weight, self.t_post.qdd_ref, out=self._c_post)
+        qp.c[self.act] -= self._c_post
 
     def _foot_acceleration(self, data: mujoco.MjData, i: int) -> np.ndarray:
         """Desired 6D acceleration of non-stance foot ``i`` (swing trajectory or hold)."""

@@ -117,6 +117,7 @@ class TaskStack:
         self._c = np.zeros(self.n)
         self._leg_cols: dict[int, np.ndarray] = {}  # per foot: its leg's dof columns
         self._foot_zero = [True, True]  # the foot blocks' rows are all zero (as built)
+        self._r_mom = (self.r[self.blocks["linear"]], self.r[self.blocks["angular"]])
         self._orient = {
             name: (self.J[self.blocks[name], :nv], self.r[self.blocks[name]], sw)
             for name, sw in (("pelvis", self.sw_pelvis), ("torso", self.sw_torso))
@@ -140,8 +141,10 @@ class TaskStack:
         lever.take(self._ang_src, out=val, mode="clip")
         val *= self._ang_w
         self.J.put(self._ang_pos, val)
-        self.r[self.blocks["linear"]] = self.sw_lin * (ldot_des - mg)
-        self.r[self.blocks["angular"]] = w * kdot_des
+        r_lin, r_ang = self._r_mom
+        np.subtract(ldot_des, mg, out=r_lin)  # sw_lin * (ldot_des - mg), no temporaries
+        r_lin *= self.sw_lin
+        np.multiply(w, kdot_des, out=r_ang)
 
     def orientation(
         self, name: str, J_r: np.ndarray, Jdqd_r: np.ndarray, R: np.ndarray, R_des: np.ndarray,
