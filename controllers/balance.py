@@ -54,6 +54,7 @@ from .tasks import PostureTask, TaskStack, _orientation_error
 __all__ = ["BalanceController", "TickInfo"]
 
 _FAULTS = ("torque_limits", "conflict", "solver_error")
+_add = np.add.reduce  # the sum without ndarray.sum's Python-level wrapper
 
 
 @dataclass(kw_only=True)
@@ -193,6 +194,7 @@ class BalanceController:
         self._corners8 = q.corner_pos.reshape(8, 3)
         self._H_diag = qp.H.reshape(-1)[:: pl.n + 1]  # writable view of diag(H)
         self._A_tau = qp.A[pl.tau]  # (na, n) view (pl.tau is a slice)
+        self._c_post = np.zeros(lay.na)  # the posture task's linear cost
         self._J_pelvis_r = q.J_pelvis[3:]
         self._J_torso_r = q.J_torso[3:]
         self._fault: str | None = None
@@ -385,9 +387,9 @@ class BalanceController:
         points: Mapping[str, BalancePoint], t_start: float,
     ) -> TickInfo:  # fmt: skip
         cfg, q = self.cfg, self.quant
-        if self.diverged or not (
-            np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
-        ):
+        # one test for both: a NaN or an infinity makes the sum non-finite (so would an overflow
+        # of absurdly large finite values, also a divergence)
+        if self.diverged or not math.isfinite(_add(data.qpos) + _add(data.qvel)):
             self.diverged = True
             data.ctrl[:] = 0.0
             info = self._info(data, None, {}, "held", 0.0, None, "diverged: NaN in the state")
@@ -469,7 +471,8 @@ class BalanceController:
         ts.accumulate(qp.H, qp.c)
         self._H_diag += self.diag
         self.t_post.reference_acceleration(data.qpos, data.qvel)
-        qp.c[self.act] -= self.t_post.weight * self.t_post.qdd_ref
+        np.multiply(self.t_post.weight, self.t_post.qdd_ref, out=self._c_post)
+        qp.c[self.act] -= self._c_post
 
     def _foot_acceleration(self, data: mujoco.MjData, i: int) -> np.ndarray:
         """Desired 6D acceleration of non-stance foot ``i`` (swing trajectory or hold)."""
@@ -544,7 +547,7 @@ class BalanceController:
             np.maximum(self.tau, lay.tau_min, out=self.tau)
         else:
             x = None
-        data.ctrl[:] = self.tau / lay.act_gear
+        np.divide(self.tau, lay.act_gear, out=data.ctrl)  # no temporary
         return res_ok, x, status, solve_time, sstat
 
     # ------------------------------------------------------------------------------------
