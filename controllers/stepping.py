@@ -82,6 +82,11 @@ def clip_target(
 ) -> np.ndarray:
     """Clip a horizontal swing target to the reach and the lateral spacing.
 
+    Lateral component first: beyond the reach the target keeps its lateral distance (up to
+    the reach) and gives up the forward one. This is what the step targets use (it measured
+    better on atlas's backward diagonals than the Euclidean projection,
+    :func:`closest_reachable`).
+
     Args:
         desired: (2,) desired sole-centre position [m].
         stance: (2,) stance sole centre [m].
@@ -94,17 +99,7 @@ def clip_target(
     Returns:
         (2,) clipped target [m].
     """
-    c, s = math.cos(stance_yaw), math.sin(stance_yaw)
-    dx, dy = float(desired[0] - stance[0]), float(desired[1] - stance[1])
-    fx, fy = c * dx + s * dy, -s * dx + c * dy  # stance frame
-    spacing = min(spacing, 0.95 * max_step)
-    fy = max(fy, spacing) if side > 0 else min(fy, -spacing)
-    r = math.hypot(fx, fy)
-    if r > max_step:
-        fy = math.copysign(min(abs(fy), max_step), fy)
-        fy = max(fy, spacing) if side > 0 else min(fy, -spacing)
-        fx = math.copysign(math.sqrt(max(max_step * max_step - fy * fy, 0.0)), fx)
-    return np.array([stance[0] + c * fx - s * fy, stance[1] + s * fx + c * fy])
+    return _landing(desired, stance, stance_yaw, side, max_step, spacing, radial=False)
 
 
 def closest_reachable(
@@ -117,12 +112,18 @@ def closest_reachable(
 ) -> np.ndarray:
     """The point of the landing set closest to ``desired`` (2,) [m].
 
-    The set is :func:`clip_target`'s: the disc of radius ``max_step`` about the stance sole
-    centre, on the swing foot's side of the line ``spacing`` from it (stance-foot frame).
-    :func:`clip_target` keeps the lateral component first (what the step targets use: it
-    measured better on atlas's backward diagonals); this is the Euclidean projection, for
-    asking how close a foot can get to a point (the foot choice).
+    Arguments as :func:`clip_target`. The set: the disc of radius ``max_step`` about the
+    stance sole centre, on the swing foot's side of the line ``spacing`` from it (stance-foot
+    frame); this is its Euclidean projection, for asking how close a foot can get to a point
+    (the foot choice).
     """
+    return _landing(desired, stance, stance_yaw, side, max_step, spacing, radial=True)
+
+
+def _landing(
+    desired: np.ndarray, stance: np.ndarray, stance_yaw: float, side: int, max_step: float,
+    spacing: float, radial: bool,
+) -> np.ndarray:  # fmt: skip
     c, s = math.cos(stance_yaw), math.sin(stance_yaw)
     dx, dy = float(desired[0] - stance[0]), float(desired[1] - stance[1])
     fx, fy = c * dx + s * dy, -s * dx + c * dy  # stance frame
@@ -130,10 +131,14 @@ def closest_reachable(
     fy = max(fy, spacing) if side > 0 else min(fy, -spacing)
     r = math.hypot(fx, fy)
     if r > max_step:
-        fx, fy = fx * max_step / r, fy * max_step / r
-        if abs(fy) < spacing:  # the corner where the circle meets the spacing line
-            fy = math.copysign(spacing, side)
-            fx = math.copysign(math.sqrt(max(max_step * max_step - fy * fy, 0.0)), fx)
+        if radial:  # onto the circle, or its corner with the spacing line
+            fx, fy = fx * max_step / r, fy * max_step / r
+            if abs(fy) < spacing:
+                fy = math.copysign(spacing, side)
+        else:  # keep the lateral distance (up to the reach), give up the forward one
+            fy = math.copysign(min(abs(fy), max_step), fy)
+            fy = max(fy, spacing) if side > 0 else min(fy, -spacing)
+        fx = math.copysign(math.sqrt(max(max_step * max_step - fy * fy, 0.0)), fx)
     return np.array([stance[0] + c * fx - s * fy, stance[1] + s * fx + c * fy])
 
 

@@ -143,6 +143,14 @@ def make_mini_robot(model: mujoco.MjModel | None = None) -> MiniRobot:
     return MiniRobot(m, MiniInfo("mini", feet))
 
 
+@pytest.fixture(scope="session")
+def mini_path(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """The mini humanoid's MJCF written to a file (a model path for trial configs)."""
+    path = tmp_path_factory.mktemp("model") / "mini.xml"
+    path.write_text(mini_xml())
+    return str(path)
+
+
 @pytest.fixture
 def mini_robot() -> MiniRobot:
     """A fresh small humanoid (50.4 kg, 13 hinges, box feet, floor plane named "floor")."""

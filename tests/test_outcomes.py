@@ -27,15 +27,6 @@ from estimators.errors import ConfigError
 HOLD, V_REST = scoring.REST_HOLD, scoring.SETTLE_SPEED
 
 
-@pytest.fixture(scope="module")
-def mini_path(tmp_path_factory: pytest.TempPathFactory) -> str:
-    from conftest import mini_xml
-
-    path = tmp_path_factory.mktemp("model") / "mini.xml"
-    path.write_text(mini_xml())
-    return str(path)
-
-
 def _cfg(mini_path: str, **kw: Any) -> TrialConfig:
     base: dict[str, Any] = {"model": mini_path, "controller_name": "test_trial:standin"}
     base.update(kw)

@@ -59,15 +59,6 @@ def open_loop(robot: Any, cfg: Any) -> OpenLoop:
     return OpenLoop(robot, cfg)
 
 
-@pytest.fixture(scope="module")
-def mini_path(tmp_path_factory: pytest.TempPathFactory) -> str:
-    from conftest import mini_xml
-
-    path = tmp_path_factory.mktemp("model") / "mini.xml"
-    path.write_text(mini_xml())
-    return str(path)
-
-
 def _cfg(mini_path: str, **kw: Any) -> TrialConfig:
     """A short trial of the mini humanoid under the joint-PD stand-in of test_trial."""
     base: dict[str, Any] = {

@@ -53,15 +53,6 @@ from bench.push import Push  # noqa: E402
 from bench.trial import run_trial  # noqa: E402
 
 
-@pytest.fixture(scope="session")
-def mini_path(tmp_path_factory: pytest.TempPathFactory) -> str:
-    from conftest import mini_xml
-
-    path = tmp_path_factory.mktemp("model") / "mini.xml"
-    path.write_text(mini_xml())
-    return str(path)
-
-
 def _floating(mini_robot: Any) -> tuple[mujoco.MjModel, mujoco.MjData, float]:
     """The mini humanoid in zero gravity, 1 m above the floor: no external force but the push."""
     m = mini_robot.model
