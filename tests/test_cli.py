@@ -13,6 +13,7 @@ import pytest
 
 from bench.cli import build_parser, sweep_from_args, trial_from_args
 from bench.config import SweepConfig, TrialConfig
+from bench.perf import WHAT as PERF_WHAT
 
 
 def _bench(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -142,8 +143,7 @@ BAD = [
     (["report", "missing-dir"], "no such results folder 'missing-dir'"),
     (
         ["perf", "everything"],
-        "what: unknown value 'everything'; valid options: estimators, "
-        "state, controller, harness, truth, all",
+        f"what: unknown value 'everything'; valid options: {', '.join(PERF_WHAT)}",
     ),
 ]
 
