@@ -38,6 +38,7 @@ from .config import LATER_FIELDS, SweepConfig
 
 __all__ = [
     "SweepResult",
+    "atomic_write",
     "check_writable",
     "environment",
     "load_run",
@@ -128,7 +129,8 @@ def environment() -> dict[str, Any]:
     }
 
 
-def _atomic_write(path: Path, text: str) -> None:
+def atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (a synced temporary file, then a rename)."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w") as fh:
         fh.write(text)
@@ -241,7 +243,7 @@ def _prepare_out(out: Path, sweep: SweepConfig, fmt: str) -> dict[str, Any]:
         run = {"sweep": wanted, "n_trials": len(sweep), "created": _now()}
     run.update(environment())
     run["format"] = fmt
-    _atomic_write(path, json.dumps(run, indent=2, default=_json_default))
+    atomic_write(path, json.dumps(run, indent=2, default=_json_default))
     return run
 
 
@@ -321,7 +323,7 @@ def run_sweep(
     n_run = 0
     try:
         for index, row in run_jobs(jobs, backend=backend, workers=workers, address=address):
-            _atomic_write(rows_dir / f"{index:06d}-{row['trial_id']}.json", _row_json(row))
+            atomic_write(rows_dir / f"{index:06d}-{row['trial_id']}.json", _row_json(row))
             done[row["trial_id"]] = row
             n_run += 1
             if bar is not None:
@@ -342,5 +344,5 @@ def run_sweep(
     run["last_wall_time_s"] = wall
     run["n_trials"] = len(trials)
     run["status_counts"] = df["status"].value_counts().to_dict()
-    _atomic_write(out / RUN_JSON, json.dumps(run, indent=2, default=_json_default))
+    atomic_write(out / RUN_JSON, json.dumps(run, indent=2, default=_json_default))
     return SweepResult(out, table, len(trials), n_run, len(trials) - len(jobs), wall)

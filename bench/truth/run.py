@@ -47,7 +47,7 @@ from estimators.errors import ConfigError
 from .. import schema as sweep_schema
 from ..backends import BACKENDS, THREAD_VARS, check_address, default_workers, make_pool
 from ..config import SweepConfig, TrialConfig
-from ..sweep import environment, load_run, read_rows
+from ..sweep import atomic_write, environment, load_run, read_rows
 from ..trial import run_forced_trial
 from . import schema
 from .geometry import Foothold
@@ -601,15 +601,6 @@ def sweep_states(out: Path | str) -> list[tuple[dict[str, Any], TrialConfig]]:
     return states
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _plain(v: Any) -> Any:
     if isinstance(v, np.generic):
         v = v.item()
@@ -673,7 +664,7 @@ def _prepare(out: Path, cfg: TruthConfig) -> dict[str, Any]:
     else:
         doc = {"options": want, "created": _now()}
     doc.update(environment())
-    _atomic_write(path, json.dumps(doc, indent=2, default=_plain))
+    atomic_write(path, json.dumps(doc, indent=2, default=_plain))
     return doc
 
 
@@ -746,7 +737,7 @@ def run_truth(
 
     def emit(row: dict[str, Any]) -> None:
         nonlocal n_run
-        _atomic_write(
+        atomic_write(
             out / ROWS / _row_file(row),
             json.dumps({k: _plain(v) for k, v in row.items()}, allow_nan=False),
         )
@@ -779,7 +770,7 @@ def run_truth(
         last_rollouts=n_roll,
         status_counts=df["status"].value_counts().to_dict() if len(df) else {},
     )
-    _atomic_write(out / TRUTH_JSON, json.dumps(doc, indent=2, default=_plain))
+    atomic_write(out / TRUTH_JSON, json.dumps(doc, indent=2, default=_plain))
     return TruthResult(out, table, len(rows), n_run, len(keys) - n_todo, n_roll, wall, df)
 
 
