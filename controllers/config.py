@@ -147,8 +147,9 @@ class ControllerConfig:
             made forced side-steps on atlas fall that recovered without it).
         double_support_time: Least double-support time after a touchdown before a new step [s].
         step_veto: In double support a triggered step is taken only when the LIPM says it
-            leaves the robot closer to capturable than standing (``StepPlanner.step_helps``);
-            the estimators' calls are recorded either way.
+            leaves the robot strictly closer to capturable than standing
+            (``StepPlanner.step_helps``; with the ICP inside the support no step is); the
+            estimators' calls are recorded either way.
         step_veto_margin: The veto applies while the ICP is at most this far outside the
             support polygon [foot lengths]; 0.15 is the ICP excess beyond the ankle bound that
             the hip strategy held without a step on atlas (0.50 vs 0.38 m/s forward).

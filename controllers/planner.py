@@ -302,9 +302,12 @@ class StepPlanner:
         ``xi_td = p + (xi - p) e^{omega T}`` and is caught when it lies within the new foot's
         half width of ``target``. While standing nearly captures (the ICP inside the support
         or at most ``step_veto_margin`` foot lengths outside it, what the ankle and hip
-        strategies hold), a step that leaves a larger residual than standing is not taken
-        (e.g. lifting the rear foot while the ICP lies behind the front foot's heel, or a
-        point the ICP cannot reach in one swing). Further out any step is allowed: one step
+        strategies hold), a step is taken only when it leaves a smaller residual than standing
+        (not: lifting the rear foot while the ICP lies behind the front foot's heel, a point
+        the ICP cannot reach in one swing, or, with the ICP inside the support, any step: a
+        tie is no reason to give up the double support and pay the landing error; on the
+        Menagerie Berkeley humanoid a 3 cm side-step taken so at 0.5 m/s landed 3.5 cm
+        inward and fell, where standing holds 0.6 m/s). Further out any step is allowed: one step
         from the inner foot is no better than standing, but it is what makes the next, outer
         step possible (N-step capturability).
         """
@@ -323,7 +326,7 @@ class StepPlanner:
         r_new = 0.5 * min(self.foot_length, self.foot_width)
         res_step = max(float(np.hypot(*(xi_td - np.asarray(target, float)))) - r_new, 0.0)
         near = -self.support.signed_distance(xi) <= self.cfg.step_veto_margin * self.foot_length
-        return res_step <= res_stand or not near
+        return res_step < res_stand or not near
 
     def _choose_foot(self, bp: BalancePoint, state: CentroidalState) -> int:
         """Swing foot in double support: the one that leaves the LIPM most capturable.

@@ -12,6 +12,7 @@ from bench.config import PushConfig, TrialConfig, controller_config_from_dict
 from bench.trial import run_trial
 from controllers import BalanceController, ControllerConfig
 from estimators import BalancePoint, CentroidalState
+from estimators.geometry import ConvexPolygon
 
 
 @pytest.fixture(scope="module")
@@ -126,3 +127,29 @@ def test_no_step_while_standing_captures_and_the_step_would_not(planner) -> None
     v = 2.0 * planner.foot_length * planner.omega + 0.2
     fast = _state(centre, [v, 0.0], h=planner.h)
     assert _trigger(planner, fast, far, veto=True) == "liftoff"
+
+
+def test_no_step_anywhere_while_the_icp_is_inside_the_support(planner) -> None:
+    # standing captures (the LIPM's ICP inside the double support): no step can leave a
+    # smaller residual than none, so none is taken wherever the driving point calls it, also
+    # where the step would capture too (a tie is not a reason to lift a foot: it costs the
+    # single support and the landing error)
+    q = planner.q
+    centre = q.sole_pos[:, :2].mean(axis=0)
+    lat = 0.5 * float(abs(q.sole_pos[0, 1] - q.sole_pos[1, 1]))
+    st = _state(centre, [0.0, 0.8 * lat * planner.omega], h=planner.h)  # ICP over the left foot
+    xi = centre + st.com_vel[:2] / planner.omega
+    support = ConvexPolygon.from_points(q.corner_pos.reshape(-1, 3)[:, :2])
+    assert support.signed_distance(xi) > 0.0  # inside
+    # where the LIPM's ICP would be at touchdown if the left foot stepped (the right foot's
+    # COP at its inner edge): a step there would capture as well as standing
+    inner = q.sole_pos[1, :2] + [0.0, 0.5 * planner.foot_width]
+    xi_td = inner + (xi - inner) * math.exp(planner.omega * planner.T_nom)
+    near = (-0.02, 0.0, 0.02)
+    points = [xi_td + np.array([dx, dy]) for dx in near for dy in near]
+    points += [[centre[0] + dx, centre[1] + lat + dy] for dx in (-0.3, 0.3) for dy in (0.0, 0.3)]
+    lifted = 0
+    for point in points:
+        assert _trigger(planner, st, [*point, 0.0], veto=True) == "", point
+        lifted += _trigger(planner, st, [*point, 0.0], veto=False) == "liftoff"
+    assert lifted == len(points)  # without the veto every call lifts a foot
