@@ -59,6 +59,11 @@ def convex_hull(points: ArrayLike, tol: float = 1e-9) -> np.ndarray:
         InvalidState: (a ValueError) fewer than 3 distinct points, non-finite points, or all
             points collinear (zero area).
     """
+    return np.array(_hull_vertices(points, tol), dtype=float)
+
+
+def _hull_vertices(points: ArrayLike, tol: float = 1e-9) -> list[tuple[float, float]]:
+    """The vertices of :func:`convex_hull` as a list of float pairs (raises as it does)."""
     arr = np.asarray(points, dtype=float).reshape(-1, 2)
     flat = arr.tolist()
     pts = _sorted_if_apart(flat, tol)
@@ -119,7 +124,7 @@ def convex_hull(points: ArrayLike, tol: float = 1e-9) -> np.ndarray:
     area *= 0.5
     if area <= 1e-12:
         raise InvalidState(f"has zero area ({area:.3g} m^2): {flat}")
-    return np.array(hull, dtype=float)
+    return hull
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,19 +140,23 @@ class ConvexPolygon:
         Raises:
             InvalidState: (a ValueError) fewer than 3 distinct points or zero area.
         """
-        return cls(convex_hull(points))
+        hull = _hull_vertices(points)
+        poly = cls(np.array(hull, dtype=float))
+        poly._build_edge_caches(hull)  # every estimator reads them: build them from the floats
+        return poly
 
     # Edge data as Python floats: the hot paths below run on scalars. Built once, together.
-    def _build_edge_caches(self) -> None:
-        v = self.vertices.tolist()
+    def _build_edge_caches(self, v: list[tuple[float, float]] | None = None) -> None:
+        if v is None:
+            v = self.vertices.tolist()
         edges: list[tuple[float, float, float, float]] = []
-        lines: list[tuple[float, float, float, float, float, float]] = []
+        lines: list[tuple[float, float, float, float, float, float, float]] = []
         x1, y1 = v[0]
         for x0, y0 in reversed(v):  # edges (v[i], v[i+1]) built from the last one backward
             edges.append((x0, y0, x1, y1))
             ex, ey = x1 - x0, y1 - y0
             ll = ex * ex + ey * ey
-            lines.append((x0, y0, ex, ey, 1.0 / math.sqrt(ll), 1.0 / ll))
+            lines.append((x0, y0, ex, ey, 1.0 / math.sqrt(ll), 1.0 / ll, ll))
             x1, y1 = x0, y0
         edges.reverse()
         lines.reverse()
@@ -164,8 +173,8 @@ class ConvexPolygon:
         return cached
 
     @property
-    def _lines(self) -> list[tuple[float, float, float, float, float, float]]:
-        """Per edge (x0, y0, ex, ey, 1/|e|, 1/|e|^2): origin, direction and inverse lengths."""
+    def _lines(self) -> list[tuple[float, float, float, float, float, float, float]]:
+        """Per edge (x0, y0, ex, ey, 1/|e|, 1/|e|^2, |e|^2): origin, direction and lengths."""
         cached = self.__dict__.get("_line_cache")
         if cached is None:
             self._build_edge_caches()
@@ -198,7 +207,7 @@ class ConvexPolygon:
         # only those edges need the (clamped) segment distance.
         best_in = math.inf
         best_out = math.inf
-        for x0, y0, ex, ey, il, ill in self._lines:
+        for x0, y0, ex, ey, il, ill, _ in self._lines:
             wx, wy = px - x0, py - y0
             c = ex * wy - ey * wx
             if c >= 0.0:
@@ -219,25 +228,27 @@ class ConvexPolygon:
     def contains(self, p: ArrayLike, tol: float = 0.0) -> bool:
         """True when ``p`` is inside the polygon or within ``tol`` [m] outside it."""
         px, py = float(p[0]), float(p[1])  # type: ignore[index, arg-type]
-        for x0, y0, ex, ey, _, _ in self._lines:  # ex, ey = x1 - x0, y1 - y0, cached
+        for x0, y0, ex, ey, _, _, _ in self._lines:  # ex, ey = x1 - x0, y1 - y0, cached
             if ex * (py - y0) - ey * (px - x0) < 0.0:
                 return self.signed_distance(p) >= -tol
         return True
 
     def closest_boundary_point(self, p: ArrayLike) -> np.ndarray:
         """The point of the boundary closest to ``p`` (inside or outside), shape (2,)."""
-        px, py = float(p[0]), float(p[1])  # type: ignore[index, arg-type]
+        return np.array(self.closest_boundary_xy(float(p[0]), float(p[1])))  # type: ignore[index, arg-type]
+
+    def closest_boundary_xy(self, px: float, py: float) -> tuple[float, float]:
+        """:meth:`closest_boundary_point` on floats: ``(x, y)`` of the closest boundary point."""
         best = math.inf
         bx = by = 0.0
-        for x0, y0, x1, y1 in self._edges:
-            ex, ey = x1 - x0, y1 - y0
-            t = ((px - x0) * ex + (py - y0) * ey) / (ex * ex + ey * ey)
+        for x0, y0, ex, ey, _, _, ll in self._lines:  # ex, ey = x1 - x0, y1 - y0; ll = |e|^2
+            t = ((px - x0) * ex + (py - y0) * ey) / ll
             t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
             qx, qy = x0 + t * ex, y0 + t * ey
             d = (px - qx) ** 2 + (py - qy) ** 2
             if d < best:
                 best, bx, by = d, qx, qy
-        return np.array([bx, by])
+        return bx, by
 
     def ray_exit(self, origin: ArrayLike, direction: ArrayLike) -> np.ndarray | None:
         """Furthest intersection of the ray ``origin + t d`` (t >= 0) with the boundary.
@@ -250,10 +261,17 @@ class ConvexPolygon:
         """
         ox, oy = float(origin[0]), float(origin[1])  # type: ignore[index, arg-type]
         dx, dy = float(direction[0]), float(direction[1])  # type: ignore[index, arg-type]
+        hit = self.ray_exit_xy(ox, oy, dx, dy)
+        return None if hit is None else np.array(hit)
+
+    def ray_exit_xy(
+        self, ox: float, oy: float, dx: float, dy: float
+    ) -> tuple[float, float] | None:
+        """:meth:`ray_exit` on floats: ``(x, y)`` of the exit point, or None."""
         if dx * dx + dy * dy < 1e-24:
             return None
         t_far = -math.inf
-        for x0, y0, ex, ey, _, _ in self._lines:  # ex, ey = x1 - x0, y1 - y0, cached
+        for x0, y0, ex, ey, _, _, _ in self._lines:  # ex, ey = x1 - x0, y1 - y0, cached
             den = dx * ey - dy * ex
             if abs(den) < 1e-15:
                 continue
@@ -266,4 +284,4 @@ class ConvexPolygon:
         if t_far == -math.inf:
             return None
         t_far = max(t_far, 0.0)
-        return np.array([ox + t_far * dx, oy + t_far * dy])
+        return ox + t_far * dx, oy + t_far * dy
