@@ -79,10 +79,8 @@ class DCM(Estimator):
         d = (xx - ox) * kx + (xy - oy) * ky + (xz - oz) * kz  # height of xi above the ground
         px, py, pz = xx - d * kx, xy - d * ky, xz - d * kz
         margin = state.hull.signed_distance((px, py))
-        return BalancePoint(
-            np.array([px, py, pz]),
-            margin < 0.0,
-            {"valid": True, "xi": np.array([xx, xy, xz]), "b": b, "dz_vrp": dz, "margin": margin},
+        return BalancePoint.deferred(
+            np.array([px, py, pz]), margin < 0.0, True, _diagnostics, (xx, xy, xz, b, dz, margin)
         )
 
     def _on_slope(self, state: CentroidalState) -> BalancePoint:
@@ -94,8 +92,13 @@ class DCM(Estimator):
         b = math.sqrt(dz / state.gravity)
         xx, xy, xz = cx + b * vx, cy + b * vy, cz + b * vz
         margin = plane.signed_distance(plane.polygon(state.hull), xx, xy)
-        return BalancePoint(
-            plane.lift(xx, xy),
-            margin < 0.0,
-            {"valid": True, "xi": np.array([xx, xy, xz]), "b": b, "dz_vrp": dz, "margin": margin},
+        return BalancePoint.deferred(
+            plane.lift(xx, xy), margin < 0.0, True, _diagnostics, (xx, xy, xz, b, dz, margin)
         )
+
+
+def _diagnostics(
+    xx: float, xy: float, xz: float, b: float, dz: float, margin: float
+) -> dict[str, object]:
+    """The DCM's diagnostics (class docstring), built at their first access."""
+    return {"valid": True, "xi": np.array([xx, xy, xz]), "b": b, "dz_vrp": dz, "margin": margin}

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from .base import Estimator, register
-from .fpe import solve_planar_fpe, solve_planar_fpe_slope
+from .fpe import PlanarFPE, solve_planar_fpe, solve_planar_fpe_slope
 from .plane import Slope, is_flat
 from .state import BalancePoint, CentroidalState
 
@@ -134,18 +134,31 @@ class FPE3D(Estimator):
             px, py = gx + s * ux, gy + s * uy
             pz = slope.z(px, py)
         margin = hull.signed_distance(_xy(slope, px, py))
-        diag: dict[str, object] = {
-            "valid": sol.valid, "reason": sol.reason, "plane": plane,
-            "plane_normal": np.array([nx, ny, nz]), "direction": np.array([ux, uy, uz]),
-            "projection_error": eps, "H_G": np.array([Hx, Hy, Hz]),
-            "phi": sol.phi, "leg_length": sol.leg_length, "step_length": s,
-            "inertia_plane": J, "w_n": w_n, "v_u": v_u, "v_k": vk, "flipped": flipped,
-            "iterations": sol.iterations, "margin": margin,
-        }  # fmt: skip
-        if slope is not None:
-            diag["rise"] = rise
-            diag["height"] = h
-        return BalancePoint(np.array([px, py, pz]), margin < 0.0, diag)
+        # the diagnostics are built at their first access (BalancePoint.deferred): _diagnostics
+        return BalancePoint.deferred(
+            np.array([px, py, pz]), margin < 0.0, sol.valid, _diagnostics,
+            (sol, plane, nx, ny, nz, ux, uy, uz, eps, Hx, Hy, Hz, s, J, w_n, v_u, vk, flipped,
+             margin, None if slope is None else (rise, h)),
+        )  # fmt: skip
+
+
+def _diagnostics(
+    sol: PlanarFPE, plane: str, nx: float, ny: float, nz: float, ux: float, uy: float,
+    uz: float, eps: float, Hx: float, Hy: float, Hz: float, s: float, J: float, w_n: float,
+    v_u: float, vk: float, flipped: bool, margin: float, on_slope: tuple[float, float] | None,
+) -> dict[str, object]:  # fmt: skip
+    """The 3D FPE's diagnostics (class docstring); ``on_slope`` is ``(rise, h)`` on a slope."""
+    diag: dict[str, object] = {
+        "valid": sol.valid, "reason": sol.reason, "plane": plane,
+        "plane_normal": np.array([nx, ny, nz]), "direction": np.array([ux, uy, uz]),
+        "projection_error": eps, "H_G": np.array([Hx, Hy, Hz]),
+        "phi": sol.phi, "leg_length": sol.leg_length, "step_length": s,
+        "inertia_plane": J, "w_n": w_n, "v_u": v_u, "v_k": vk, "flipped": flipped,
+        "iterations": sol.iterations, "margin": margin,
+    }  # fmt: skip
+    if on_slope is not None:
+        diag["rise"], diag["height"] = on_slope
+    return diag
 
 
 def _xy(slope: Slope | None, x: float, y: float) -> tuple[float, float]:

@@ -141,69 +141,85 @@ class GFPE(Estimator):
         e0 = 0.5 * m * l2 * omega * omega + mgl * cos0
         far = -s_a > _TINY
 
-        diag: dict[str, object] = {
-            "valid": True,
-            "reason": "",
-            "anchor": np.array([ax, ay, az]),
-            "anchor_source": source,
-            "cop_plane_distance": cop_dist,
-            "step_direction": np.array([ux, uy, 0.0]),
-            "plane_normal": np.array([-uy, ux, 0.0]),
-            "leg_length": ll,
-            "theta0": theta0,
-            "omega": omega,
-            "alpha": _NAN,
-            "d_min": _NAN,
-            "E0": e0,
-            "mgl": mgl,
-            "zeta": _NAN,
-            "far_side": far,
-            "iterations": 0,
-        }
         beta = 0.0 if slope is None else math.atan(slope.rise(ux, uy))
-        if slope is not None:
-            diag["beta"] = beta
+        # the diagnostics are built at their first access (BalancePoint.deferred): _diagnostics
+        figures = (
+            ax, ay, az, source, cop_dist, ux, uy, ll, theta0, omega, e0, mgl, far, slope, beta
+        )  # fmt: skip
 
         if e0 <= mgl:
             d_min = _pendulum.no_step_distance(l2, e0, m * g)
-            diag["branch"] = "no_step"
-            diag["d_min"] = d_min
             px, py = _pendulum.segment_point(ax, ay, cx - ax, cy - ay, rho, d_min)
-            return BalancePoint(
-                point=_lift(slope, px, py, z0), step_required=False, diagnostics=diag
-            )
+            return BalancePoint.deferred(
+                _lift(slope, px, py, z0), False, True, _diagnostics,
+                (*figures, "no_step", _NAN, d_min, 0),
+            )  # fmt: skip
 
         branch, alpha, its = _pendulum.step_branch_slope(
             e0 / mgl, 0.0, 1.0, 0.0, theta0, far, beta
         )
-        diag["branch"] = branch
-        diag["iterations"] = its
-        diag["alpha"] = alpha
-        diag["zeta"] = math.cos(2.0 * alpha)
-        if branch == "no_root_step_now":
-            diag["valid"] = False
-            diag["reason"] = (
-                "gfpe: C is beyond the anchor and the impact equation is positive at "
-                "alpha = theta0: even a step now makes the model fall back; point is the "
-                "alpha = theta0 step (an upper bound)"
-                if slope is None
-                else "gfpe: the impact equation is positive at the earliest step the slope "
-                f"allows (alpha = {alpha:.4g} rad, beta = {beta:.4g} rad): even a step now "
-                "makes the model fall back; point is that step (an upper bound)"
-            )
-        elif branch == "no_root_beyond_leg_separation":
-            diag["valid"] = False
-            diag["reason"] = (
-                "gfpe: C is beyond the anchor by theta0 >= pi/4, beyond the model's leg "
-                "separation pi/2; point is the alpha = pi/4 step"
-            )
         d = 2.0 * ll * math.sin(alpha)
         if slope is None:
             point = np.array([ax + d * ux, ay + d * uy, z0])
         else:  # the chord at beta: horizontal d cos(beta), on the plane
             dh = d * math.cos(beta)
             point = slope.lift(ax + dh * ux, ay + dh * uy)
-        return BalancePoint(point=point, step_required=True, diagnostics=diag)
+        return BalancePoint.deferred(
+            point, True, branch == "step", _diagnostics, (*figures, branch, alpha, _NAN, its)
+        )
+
+
+def _diagnostics(
+    ax: float, ay: float, az: float, source: str, cop_dist: float, ux: float, uy: float,
+    ll: float, theta0: float, omega: float, e0: float, mgl: float, far: bool,
+    slope: Slope | None, beta: float, branch: str, alpha: float, d_min: float, its: int,
+) -> dict[str, object]:  # fmt: skip
+    """The GFPE's diagnostics of a no-step or stepping answer (class docstring)."""
+    diag: dict[str, object] = {
+        "valid": True,
+        "reason": "",
+        "anchor": np.array([ax, ay, az]),
+        "anchor_source": source,
+        "cop_plane_distance": cop_dist,
+        "step_direction": np.array([ux, uy, 0.0]),
+        "plane_normal": np.array([-uy, ux, 0.0]),
+        "leg_length": ll,
+        "theta0": theta0,
+        "omega": omega,
+        "alpha": _NAN,
+        "d_min": d_min,
+        "E0": e0,
+        "mgl": mgl,
+        "zeta": _NAN,
+        "far_side": far,
+        "iterations": 0,
+    }
+    if slope is not None:
+        diag["beta"] = beta
+    diag["branch"] = branch
+    if branch == "no_step":
+        return diag
+    diag["iterations"] = its
+    diag["alpha"] = alpha
+    diag["zeta"] = math.cos(2.0 * alpha)
+    if branch == "no_root_step_now":
+        diag["valid"] = False
+        diag["reason"] = (
+            "gfpe: C is beyond the anchor and the impact equation is positive at "
+            "alpha = theta0: even a step now makes the model fall back; point is the "
+            "alpha = theta0 step (an upper bound)"
+            if slope is None
+            else "gfpe: the impact equation is positive at the earliest step the slope "
+            f"allows (alpha = {alpha:.4g} rad, beta = {beta:.4g} rad): even a step now "
+            "makes the model fall back; point is that step (an upper bound)"
+        )
+    elif branch == "no_root_beyond_leg_separation":
+        diag["valid"] = False
+        diag["reason"] = (
+            "gfpe: C is beyond the anchor by theta0 >= pi/4, beyond the model's leg "
+            "separation pi/2; point is the alpha = pi/4 step"
+        )
+    return diag
 
 
 def _lift(slope: Slope | None, x: float, y: float, z0: float) -> np.ndarray:

@@ -173,16 +173,15 @@ class SFPE(Estimator):
         anchor = None
         if xi_inside:
             uq = (ux, uy) if slope is None else slope.chart_vector(ux, uy)
-            anchor = hull.ray_exit(gq, uq)
+            anchor = hull.ray_exit_xy(*gq, *uq)
         if anchor is None:
-            anchor = hull.closest_boundary_point(xq)
-            ax, ay = _unchart(slope, *anchor.tolist())
+            ax, ay = _unchart(slope, *hull.closest_boundary_xy(*xq))
             wx, wy = xix - ax, xiy - ay
             wn = math.hypot(wx, wy)
             if wn > _TINY:
                 ux, uy = wx / wn, wy / wn
         else:
-            ax, ay = _unchart(slope, *anchor.tolist())
+            ax, ay = _unchart(slope, *anchor)
         # the anchor's height; the leg's vertical extent (h on flat ground)
         az = z0 if slope is None else slope.z(ax, ay)
         hz = cz - az
@@ -223,90 +222,115 @@ class SFPE(Estimator):
         # convention 8: the chord A0 -> S lies on the plane's section by the impact plane
         beta = 0.0 if slope is None else math.atan(slope.rise(ux, uy))
 
-        diag: dict[str, object] = {
-            "valid": True,
-            "reason": "",
-            "anchor": np.array([ax, ay, az]),
-            "step_direction": np.array([ux, uy, 0.0]),
-            "plane_normal": np.array([nx, ny, 0.0]),
-            "dcm_ground": _lift(slope, xix, xiy, z0),
-            "leg_length": ll,
-            "theta0": theta0,
-            "omega": omega,
-            "gamma": gamma,
-            "alpha": _NAN,
-            "theta_star": _NAN,
-            "d_min": _NAN,
-            "E0": e0,
-            "mgl": mgl,
-            "T_C": t_c,
-            "I_C_omega": ic_w,
-            "I_C_gamma": ic_g,
-            "zeta": _NAN,
-            "psi": _NAN,
-            "far_side": far,
-            "g_inside_sp": g_inside,
-            "xi_inside_sp": xi_inside,
-            "iterations": 0,
-        }
-        if slope is not None:
-            diag["beta"] = beta
-            diag["height"] = h
+        # the diagnostics are built at their first access (BalancePoint.deferred): _diagnostics
+        figures = (
+            ax, ay, az, ux, uy, nx, ny, slope, xix, xiy, z0, ll, theta0, omega, gamma, e0, mgl,
+            t_c, ic_w, ic_g, far, g_inside, xi_inside, beta, h,
+        )  # fmt: skip
 
         if not far and e0 <= mgl:
             # Convention 6: no step; closest approach to A0 with the CMP held at A0.
             d_min = _pendulum.no_step_distance(l2, e0, m * g)
-            diag["branch"] = "no_step"
-            diag["d_min"] = d_min
-            return _on_segment(ax, ay, rx, ry, rho, d_min, slope, z0, not g_inside, diag)
+            return _on_segment(
+                ax, ay, rx, ry, rho, d_min, slope, z0, not g_inside,
+                (*figures, "no_step", _NAN, d_min, 0, 0.0, 0.0),
+            )  # fmt: skip
 
         qg = ml2 / ic_g
+        p = ml2 / i_w
         branch, angle, its = _pendulum.step_branch_slope(
-            e0 / mgl, t_c / mgl, ml2 / i_w, qg, theta0, far, beta
+            e0 / mgl, t_c / mgl, p, qg, theta0, far, beta
         )
-        diag["branch"] = branch
-        diag["iterations"] = its
         if branch == "turn_back":
-            diag["theta_star"] = angle
             return _on_segment(
-                ax, ay, rx, ry, rho, ll * math.sin(angle), slope, z0, not g_inside, diag
-            )
+                ax, ay, rx, ry, rho, ll * math.sin(angle), slope, z0, not g_inside,
+                (*figures, branch, angle, _NAN, its, 0.0, 0.0),
+            )  # fmt: skip
 
         s = math.sin(angle)
-        s2 = s * s
-        diag["alpha"] = angle
-        diag["zeta"] = 1.0 - 2.0 * (ml2 / i_w) * s2
-        if slope is None:
-            diag["psi"] = (1.0 - qg * s2) / (1.0 + qg * s2)
-        else:  # eq. (10) with d+ d- = l^2 sin(theta+) sin(theta-)
-            sm = math.sin(angle - beta)
-            diag["psi"] = (1.0 - qg * math.sin(angle + beta) * sm) / (1.0 + qg * sm * sm)
-        if branch == "no_root_beyond_leg_separation":
-            diag["valid"] = False
-            diag["reason"] = (
-                "sfpe: eq. (14) has no root for alpha in (0, pi/4]: the step needed is beyond "
-                "the model's leg separation pi/2; point is the alpha = pi/4 step (a lower bound)"
-            )
-        elif branch == "no_root_step_now" and slope is None:
-            diag["valid"] = False
-            diag["reason"] = (
-                "sfpe: C is beyond A0 and eq. (14) is positive at alpha = theta0: even a step "
-                "now makes the model fall back; point is the alpha = theta0 step (an upper bound)"
-            )
-        elif branch == "no_root_step_now":
-            diag["valid"] = False
-            diag["reason"] = (
-                "sfpe: eq. (14) is positive at the earliest step the slope allows (the swing "
-                f"foot touching the plane now, alpha = {angle:.4g} rad, beta = {beta:.4g} rad): "
-                "even a step now makes the model fall back; point is that step (an upper bound)"
-            )
         d = 2.0 * ll * s
         if slope is None:
             point = np.array([ax + d * ux, ay + d * uy, z0])
         else:  # S = A0 + 2 l sin(alpha) (cos(beta) u + sin(beta) k), on the plane
             dh = d * math.cos(beta)
             point = slope.lift(ax + dh * ux, ay + dh * uy)
-        return BalancePoint(point=point, step_required=True, diagnostics=diag)
+        return BalancePoint.deferred(
+            point, True, branch == "step", _diagnostics, (*figures, branch, angle, p, its, qg, s)
+        )
+
+
+def _diagnostics(
+    ax: float, ay: float, az: float, ux: float, uy: float, nx: float, ny: float,
+    slope: Slope | None, xix: float, xiy: float, z0: float, ll: float, theta0: float,
+    omega: float, gamma: float, e0: float, mgl: float, t_c: float, ic_w: float, ic_g: float,
+    far: bool, g_inside: bool, xi_inside: bool, beta: float, h: float, branch: str,
+    angle: float, p: float, its: int, qg: float, s: float,
+) -> dict[str, object]:  # fmt: skip
+    """The SFPE's diagnostics of a no-step, turn-back or stepping answer (class docstring).
+
+    ``angle`` is theta* (turn-back) or alpha (the stepping branches), ``p`` is d_min on the
+    no-step branch and ``m l^2 / I^omega`` otherwise, ``s = sin(alpha)``.
+    """
+    step = branch not in ("no_step", "turn_back")
+    diag: dict[str, object] = {
+        "valid": True,
+        "reason": "",
+        "anchor": np.array([ax, ay, az]),
+        "step_direction": np.array([ux, uy, 0.0]),
+        "plane_normal": np.array([nx, ny, 0.0]),
+        "dcm_ground": _lift(slope, xix, xiy, z0),
+        "leg_length": ll,
+        "theta0": theta0,
+        "omega": omega,
+        "gamma": gamma,
+        "alpha": angle if step else _NAN,
+        "theta_star": angle if branch == "turn_back" else _NAN,
+        "d_min": p if branch == "no_step" else _NAN,
+        "E0": e0,
+        "mgl": mgl,
+        "T_C": t_c,
+        "I_C_omega": ic_w,
+        "I_C_gamma": ic_g,
+        "zeta": _NAN,
+        "psi": _NAN,
+        "far_side": far,
+        "g_inside_sp": g_inside,
+        "xi_inside_sp": xi_inside,
+        "iterations": its,
+    }
+    if slope is not None:
+        diag["beta"] = beta
+        diag["height"] = h
+    diag["branch"] = branch
+    if not step:
+        return diag
+    s2 = s * s
+    diag["zeta"] = 1.0 - 2.0 * p * s2
+    if slope is None:
+        diag["psi"] = (1.0 - qg * s2) / (1.0 + qg * s2)
+    else:  # eq. (10) with d+ d- = l^2 sin(theta+) sin(theta-)
+        sm = math.sin(angle - beta)
+        diag["psi"] = (1.0 - qg * math.sin(angle + beta) * sm) / (1.0 + qg * sm * sm)
+    if branch == "no_root_beyond_leg_separation":
+        diag["valid"] = False
+        diag["reason"] = (
+            "sfpe: eq. (14) has no root for alpha in (0, pi/4]: the step needed is beyond "
+            "the model's leg separation pi/2; point is the alpha = pi/4 step (a lower bound)"
+        )
+    elif branch == "no_root_step_now" and slope is None:
+        diag["valid"] = False
+        diag["reason"] = (
+            "sfpe: C is beyond A0 and eq. (14) is positive at alpha = theta0: even a step "
+            "now makes the model fall back; point is the alpha = theta0 step (an upper bound)"
+        )
+    elif branch == "no_root_step_now":
+        diag["valid"] = False
+        diag["reason"] = (
+            "sfpe: eq. (14) is positive at the earliest step the slope allows (the swing "
+            f"foot touching the plane now, alpha = {angle:.4g} rad, beta = {beta:.4g} rad): "
+            "even a step now makes the model fall back; point is that step (an upper bound)"
+        )
+    return diag
 
 
 def _inside(edges: list[tuple[float, float, float, float]], px: float, py: float) -> bool:
@@ -330,16 +354,16 @@ def _on_segment(
     slope: Slope | None,
     z0: float,
     step_required: bool,
-    diag: dict[str, object],
+    figures: tuple[object, ...],
 ) -> BalancePoint:
     """Return the point at ``dist`` [m] from A0 on the segment A0 -> G (``(rx, ry) = G - A0``).
 
     ``dist`` is horizontal (where G comes closest to A0); on a slope the point is lifted onto
-    the plane (``z0`` is used on flat ground only).
+    the plane (``z0`` is used on flat ground only). ``figures`` are :func:`_diagnostics`'s.
     """
     px, py = _pendulum.segment_point(ax, ay, rx, ry, rho, dist)
-    return BalancePoint(
-        point=_lift(slope, px, py, z0), step_required=step_required, diagnostics=diag
+    return BalancePoint.deferred(
+        _lift(slope, px, py, z0), step_required, True, _diagnostics, figures
     )
 
 

@@ -7,6 +7,7 @@ vector against gravity (the ground normal on flat ground), all points are 3-vect
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -268,6 +269,10 @@ class BalancePoint:
         step_required: True when the estimator says a step is needed to recover.
         diagnostics: Estimator-specific figures (anchor, leg length, alpha, energy, plane
             normal, projection error, ``valid``/``reason`` when the model cannot answer, ...).
+
+    An estimator may also build its answer with :meth:`deferred`: the diagnostics are then
+    made from the figures it kept, at their first access (the same values; the control loop
+    reads only ``point``, ``step_required`` and ``valid``).
     """
 
     point: np.ndarray
@@ -284,7 +289,39 @@ class BalancePoint:
         d["step_required"] = step_required
         d["diagnostics"] = {} if diagnostics is None else diagnostics
 
+    @classmethod
+    def deferred(
+        cls, point: np.ndarray, step_required: bool, valid: bool,
+        build: Callable[..., dict[str, Any]], args: tuple[Any, ...],
+    ) -> BalancePoint:  # fmt: skip
+        """An answer whose ``diagnostics`` are ``build(*args)``, made at their first access.
+
+        Five estimators answer at every control tick and their diagnostics (a dozen or two
+        figures, several of them 3-vectors) are read by tests, plots and logs only: building
+        them costs about as much as an estimator's own arithmetic. ``args`` must be immutable
+        values (floats, strings, tuples), ``valid`` the value of ``build(*args)["valid"]``.
+        """
+        self = object.__new__(cls)
+        d = self.__dict__
+        d["point"] = point
+        d["step_required"] = step_required
+        d["_valid"] = valid
+        d["_build"] = (build, args)
+        return self
+
+    def __getattr__(self, name: str) -> Any:
+        # only reached for a name the instance does not hold: deferred diagnostics, built once
+        d = self.__dict__
+        if name == "diagnostics" and "_build" in d:
+            build, args = d.pop("_build")
+            diag = d["diagnostics"] = build(*args)
+            return diag
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
     @property
     def valid(self) -> bool:
         """False when the estimator's model could not answer this state (see ``diagnostics``)."""
+        d = self.__dict__
+        if "_build" in d:
+            return d["_valid"]
         return bool(self.diagnostics.get("valid", True))
