@@ -25,7 +25,7 @@ import numpy as np
 
 from .base import Estimator, register
 from .errors import ConfigError
-from .plane import Slope, is_flat
+from .plane import Slope
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["DCM"]
@@ -67,21 +67,20 @@ class DCM(Estimator):
 
     def estimate(self, state: CentroidalState) -> BalancePoint:
         """Return the ground projection of the DCM and whether it leaves the support."""
-        if not is_flat(state):
+        level, cx, cy, cz, vx, vy, vz, oz, _ = state.scalars
+        if not level:
             return self._on_slope(state)
         dz = state.height if self.dz_vrp is None else self.dz_vrp
         b = math.sqrt(dz / state.gravity)
-        cx, cy, cz = state.com.tolist()
-        vx, vy, vz = state.com_vel.tolist()
-        kx, ky, kz = state.up.tolist()
-        ox, oy, oz = state.ground_point.tolist()
         xx, xy, xz = cx + b * vx, cy + b * vy, cz + b * vz
-        d = (xx - ox) * kx + (xy - oy) * ky + (xz - oz) * kz  # height of xi above the ground
-        px, py, pz = xx - d * kx, xy - d * ky, xz - d * kz
-        margin = state.hull.signed_distance((px, py))
+        # k = (0, 0, 1): the projection xi - ((xi - P) . k) k, to the last bit (but for the
+        # sign of a zero)
+        d = xz - oz  # height of xi above the ground
+        margin = state.hull.signed_distance((xx, xy))
         return BalancePoint.deferred(
-            np.array([px, py, pz]), margin < 0.0, True, _diagnostics, (xx, xy, xz, b, dz, margin)
-        )
+            np.array([xx, xy, xz - d]), margin < 0.0, True, _diagnostics,
+            (xx, xy, xz, b, dz, margin),
+        )  # fmt: skip
 
     def _on_slope(self, state: CentroidalState) -> BalancePoint:
         """The DCM on an inclined plane: vertical h, xi projected along gravity onto the plane."""

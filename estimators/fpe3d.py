@@ -27,7 +27,7 @@ import numpy as np
 
 from .base import Estimator, register
 from .fpe import PlanarFPE, solve_planar_fpe, solve_planar_fpe_slope
-from .plane import Slope, is_flat
+from .plane import Slope
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["FPE3D"]
@@ -55,38 +55,38 @@ class FPE3D(Estimator):
     def estimate(self, state: CentroidalState) -> BalancePoint:
         """Return the 3D FPE point of ``state`` and whether it leaves the support."""
         m = state.mass
-        cx, cy, cz = state.com.tolist()
-        vx, vy, vz = state.com_vel.tolist()
+        level, cx, cy, cz, vx, vy, vz, _, inertia = state.scalars
         hx, hy, hz = state.angular_momentum.tolist()
-        slope = None if is_flat(state) else Slope.from_state(state)
-        if slope is None:
+        if level:
+            slope = None
             h = state.height
-            kx, ky, kz = state.up.tolist()
-            gx, gy, gz = state.ground_projection.tolist()
+            gz = state.ground_projection.item(2)
             hull = state.hull
         else:  # gravity along -z: G vertically below C, h vertical (estimators.plane)
-            kx, ky, kz = 0.0, 0.0, 1.0
-            gx, gy, gz = slope.lift(cx, cy).tolist()
+            slope = Slope.from_state(state)
+            gz = slope.z(cx, cy)
             h = cz - gz
             hull = slope.polygon(state.hull)
+        # k = (0, 0, 1) on both paths, so G = (C_x, C_y, G_z), r = C - G = (0, 0, r_z): the
+        # products with the zero components of k and r are left out (the general formulas'
+        # values to the last bit, but for the sign of a zero).
+        gx, gy = cx, cy
 
         # 1. H_G = H_C + r x (m v), r = C - G.
-        rx, ry, rz = cx - gx, cy - gy, cz - gz
-        Hx = hx + m * (ry * vz - rz * vy)
-        Hy = hy + m * (rz * vx - rx * vz)
-        Hz = hz + m * (rx * vy - ry * vx)
-        Hk = Hx * kx + Hy * ky + Hz * kz
+        rz = cz - gz
+        Hx = hx - m * (rz * vy)
+        Hy = hy + m * (rz * vx)
+        Hz = hz
         Hnorm = math.sqrt(Hx * Hx + Hy * Hy + Hz * Hz)
-        eps = abs(Hk) / Hnorm if Hnorm > 0.0 else 0.0
+        eps = abs(Hz) / Hnorm if Hnorm > 0.0 else 0.0
 
-        # 2. Plane normal n and step direction u = n x k.
-        nx, ny, nz = Hx - Hk * kx, Hy - Hk * ky, Hz - Hk * kz
-        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+        # 2. Plane normal n (the horizontal part of H_G) and step direction u = n x k.
+        nx, ny = Hx, Hy
+        nn = math.sqrt(nx * nx + ny * ny)
         plane = "momentum"
-        vk = vx * kx + vy * ky + vz * kz
+        vk = vz
         if nn <= _SPEED_EPS * m * h:
-            wx, wy, wz = vx - vk * kx, vy - vk * ky, vz - vk * kz  # v_h
-            if math.sqrt(wx * wx + wy * wy + wz * wz) <= _SPEED_EPS:
+            if math.sqrt(vx * vx + vy * vy) <= _SPEED_EPS:  # |v_h|
                 margin = hull.signed_distance(_xy(slope, gx, gy))
                 return BalancePoint(
                     np.array([gx, gy, gz]),
@@ -97,26 +97,21 @@ class FPE3D(Estimator):
                         "phi": 0.0, "leg_length": h, "step_length": 0.0, "margin": margin,
                     },
                 )
-            nx, ny, nz = ky * wz - kz * wy, kz * wx - kx * wz, kx * wy - ky * wx  # k x v_h
-            nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+            nx, ny = -vy, vx  # k x v_h
+            nn = math.sqrt(nx * nx + ny * ny)
             plane = "velocity"
-        nx, ny, nz = nx / nn, ny / nn, nz / nn
-        ux, uy, uz = ny * kz - nz * ky, nz * kx - nx * kz, nx * ky - ny * kx
+        nx, ny, nz = nx / nn, ny / nn, 0.0
+        ux, uy, uz = ny, -nx, 0.0
 
         # 4. Planar inputs: J = n^T I n, w_n = n . I^-1 H_C (adjugate solve), v_u, v_k.
-        (a, b_, c), (d, e, f), (g_, hh, i) = state.inertia.tolist()
+        (a, b_, c), (d, e, f), (g_, hh, i) = inertia
         A, B, C = e * i - f * hh, f * g_ - d * i, d * hh - e * g_
         det = a * A + b_ * B + c * C
         wxc = (A * hx + (c * hh - b_ * i) * hy + (b_ * f - c * e) * hz) / det
         wyc = (B * hx + (a * i - c * g_) * hy + (c * d - a * f) * hz) / det
-        wzc = (C * hx + (b_ * g_ - a * hh) * hy + (a * e - b_ * d) * hz) / det
-        J = (
-            nx * (a * nx + b_ * ny + c * nz)
-            + ny * (d * nx + e * ny + f * nz)
-            + nz * (g_ * nx + hh * ny + i * nz)
-        )
-        w_n = nx * wxc + ny * wyc + nz * wzc
-        v_u = ux * vx + uy * vy + uz * vz
+        J = nx * (a * nx + b_ * ny) + ny * (d * nx + e * ny)
+        w_n = nx * wxc + ny * wyc
+        v_u = ux * vx + uy * vy
         flipped = J * w_n + m * h * v_u < 0.0
         if flipped:  # rotate toward u: the planar model then steps forward
             nx, ny, nz, ux, uy, uz = -nx, -ny, -nz, -ux, -uy, -uz
@@ -126,7 +121,7 @@ class FPE3D(Estimator):
         if slope is None:
             sol = solve_planar_fpe(m, J, h, v_u, vk, w_n, state.gravity)
             s = sol.step
-            px, py, pz = gx + s * ux, gy + s * uy, gz + s * uz
+            px, py, pz = gx + s * ux, gy + s * uy, gz
         else:
             rise = slope.rise(ux, uy)
             sol = solve_planar_fpe_slope(m, J, h, v_u, vk, w_n, state.gravity, rise)

@@ -45,7 +45,7 @@ import numpy as np
 
 from . import _pendulum
 from .base import Estimator, register
-from .plane import Slope, is_flat
+from .plane import Slope
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["GFPE"]
@@ -81,10 +81,10 @@ class GFPE(Estimator):
         """
         m = state.mass
         g = state.gravity
-        cx, cy, cz = state.com.tolist()
-        vx, vy, vz = state.com_vel.tolist()
-        slope = None if is_flat(state) else Slope.from_state(state)
-        z0 = state.ground_point.tolist()[2] if slope is None else slope.z(cx, cy)
+        level, cx, cy, cz, vx, vy, vz, z0, _ = state.scalars
+        slope = None if level else Slope.from_state(state)
+        if slope is not None:
+            z0 = slope.z(cx, cy)
         h = cz - z0
         cop = state.cop
 
@@ -155,9 +155,12 @@ class GFPE(Estimator):
                 (*figures, "no_step", _NAN, d_min, 0),
             )  # fmt: skip
 
-        branch, alpha, its = _pendulum.step_branch_slope(
-            e0 / mgl, 0.0, 1.0, 0.0, theta0, far, beta
-        )
+        if slope is None:
+            branch, alpha, its = _pendulum.step_branch(e0 / mgl, 0.0, 1.0, 0.0, theta0, far)
+        else:
+            branch, alpha, its = _pendulum.step_branch_slope(
+                e0 / mgl, 0.0, 1.0, 0.0, theta0, far, beta
+            )
         d = 2.0 * ll * math.sin(alpha)
         if slope is None:
             point = np.array([ax + d * ux, ay + d * uy, z0])

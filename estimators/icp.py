@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from .base import Estimator, register
-from .plane import Slope, is_flat
+from .plane import Slope
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["ICP"]
@@ -42,21 +42,19 @@ class ICP(Estimator):
 
     def estimate(self, state: CentroidalState) -> BalancePoint:
         """Return the ICP of ``state`` (on the ground plane) and whether it leaves the support."""
-        if not is_flat(state):
+        level, cx, cy, _, vx, vy, _, _, _ = state.scalars
+        if not level:
             return _icp_on_slope(state)
         h = state.height
         omega0 = math.sqrt(state.gravity / h)
-        kx, ky, kz = state.up.tolist()
-        vx, vy, vz = state.com_vel.tolist()
-        gx, gy, gz = state.ground_projection.tolist()
-        vk = vx * kx + vy * ky + vz * kz
+        # k = (0, 0, 1): G = (C_x, C_y, C_z - h) and v_h = (v_x, v_y, 0), the general
+        # G + (v - (v . k) k) / omega0 to the last bit (but for the sign of a zero)
         inv = 1.0 / omega0
-        px = gx + (vx - vk * kx) * inv
-        py = gy + (vy - vk * ky) * inv
-        pz = gz + (vz - vk * kz) * inv
+        px = cx + vx * inv
+        py = cy + vy * inv
         margin = state.hull.signed_distance((px, py))
         return BalancePoint(
-            np.array([px, py, pz]),
+            np.array([px, py, state.ground_projection.item(2)]),
             margin < 0.0,
             {"valid": True, "omega0": omega0, "margin": margin},
         )

@@ -89,7 +89,7 @@ import numpy as np
 
 from . import _pendulum
 from .base import Estimator, register
-from .plane import Slope, is_flat
+from .plane import Slope
 from .state import BalancePoint, CentroidalState
 
 __all__ = ["SFPE"]
@@ -130,11 +130,9 @@ class SFPE(Estimator):
         """
         m = state.mass
         g = state.gravity
-        cx, cy, cz = state.com.tolist()
-        vx, vy, vz = state.com_vel.tolist()
-        slope = None if is_flat(state) else Slope.from_state(state)
+        level, cx, cy, cz, vx, vy, vz, z0, inertia = state.scalars
+        slope = None if level else Slope.from_state(state)
         if slope is None:
-            z0 = state.ground_point.tolist()[2]
             hull = state.hull
         else:  # convention 8: gravity along -z, h vertical, SP in the plane (in-plane chart)
             z0 = slope.z(cx, cy)
@@ -205,7 +203,6 @@ class SFPE(Estimator):
         gamma = (vy * erx - vx * ery) / (ll * sin0) if sin0 > _SIN_TINY else 0.0
 
         # Convention 4 and 5: planar inertias and energy.
-        inertia = state.inertia.tolist()
         nx, ny = -uy, ux
         ic_w = (
             nx * nx * inertia[0][0] + 2.0 * nx * ny * inertia[0][1] + ny * ny * inertia[1][1]
@@ -238,9 +235,12 @@ class SFPE(Estimator):
 
         qg = ml2 / ic_g
         p = ml2 / i_w
-        branch, angle, its = _pendulum.step_branch_slope(
-            e0 / mgl, t_c / mgl, p, qg, theta0, far, beta
-        )
+        if slope is None:
+            branch, angle, its = _pendulum.step_branch(e0 / mgl, t_c / mgl, p, qg, theta0, far)
+        else:
+            branch, angle, its = _pendulum.step_branch_slope(
+                e0 / mgl, t_c / mgl, p, qg, theta0, far, beta
+            )
         if branch == "turn_back":
             return _on_segment(
                 ax, ay, rx, ry, rho, ll * math.sin(angle), slope, z0, not g_inside,

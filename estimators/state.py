@@ -47,9 +47,10 @@ def _vector(name: str, value: ArrayLike, n: int) -> np.ndarray:
     return arr
 
 
-def _check_inertia(inertia: np.ndarray) -> None:
-    """Symmetric positive-definite 3x3, checked on floats (Sylvester's criterion)."""
-    (a, b, c), (d, e, f), (g, h, i) = inertia.tolist()
+def _check_inertia(inertia: np.ndarray) -> list[list[float]]:
+    """Symmetric positive-definite 3x3, checked on floats (Sylvester's criterion); its rows."""
+    rows = inertia.tolist()
+    (a, b, c), (d, e, f), (g, h, i) = rows
     for x in (a, b, c, d, e, f, g, h, i):
         if not math.isfinite(x):
             raise InvalidState(f"inertia: must be finite, got {inertia.tolist()}")
@@ -61,6 +62,7 @@ def _check_inertia(inertia: np.ndarray) -> None:
     # Relative thresholds: a positive-definite inertia has minors of order scale^k.
     if not (a > 1e-12 * scale and minor2 > 1e-12 * scale**2 and det > 1e-12 * scale**3):
         raise InvalidState(f"inertia: must be positive-definite, got {inertia.tolist()}")
+    return rows
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,13 +190,17 @@ class CentroidalState:
                 mass, com, com_vel, angular_momentum, inertia, support_polygon, cop,
                 gravity, ground_point, ground_normal, time,
             )  # fmt: skip
-        _check_inertia(inertia)
+        rows = _check_inertia(inertia)
         nx, ny, nz = ground_normal.tolist()
         norm = math.sqrt(nx * nx + ny * ny + nz * nz)
         if norm != 1.0:
             ground_normal = ground_normal / norm
         self = object.__new__(cls)
         d = self.__dict__
+        # the floats every estimator starts from (the ``scalars`` property, without its calls)
+        d["scalars"] = (
+            nx == 0.0 and ny == 0.0, *vals[:6], ground_point.item(2), rows
+        )  # fmt: skip
         d["mass"] = float(mass)
         d["com"] = com
         d["com_vel"] = com_vel
@@ -226,6 +232,24 @@ class CentroidalState:
     def up(self) -> np.ndarray:
         """Unit vector k against gravity (the ground normal), shape (3,)."""
         return self.ground_normal
+
+    @cached_property
+    def scalars(
+        self,
+    ) -> tuple[bool, float, float, float, float, float, float, float, list[list[float]]]:
+        """``(level, C_x, C_y, C_z, v_x, v_y, v_z, P_z, I_C rows)`` as Python floats.
+
+        ``level`` is True when the ground normal is exactly ``(0, 0, 1)`` (the flat-ground
+        path, :func:`estimators.plane.is_flat`), ``P_z`` the height of ``ground_point``, the
+        last item the inertia as nested lists. Computed once per state and shared by every
+        estimator: they run on floats, and each ``tolist`` costs about as much as ten float
+        operations.
+        """
+        nx, ny, _ = self.ground_normal.tolist()
+        return (
+            nx == 0.0 and ny == 0.0, *self.com.tolist(), *self.com_vel.tolist(),
+            self.ground_point.item(2), self.inertia.tolist(),
+        )  # fmt: skip
 
     @cached_property
     def height(self) -> float:
