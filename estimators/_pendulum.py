@@ -261,24 +261,26 @@ def solve_alpha(
         it += 1
         c = math.sqrt(1.0 - x)
         zeta = 1.0 - two_p * x
+        zeta2 = zeta * zeta  # the repeated products once (the same floats)
         h2c = 0.5 / c
         if tc == 0.0:
             b = e0 - c
-            f = x / (1.0 + c) - zeta * zeta * b
-            df = h2c + four_p * zeta * b - zeta * zeta * h2c
+            f = x / (1.0 + c) - zeta2 * b
+            df = h2c + four_p * zeta * b - zeta2 * h2c
         else:
             inv = 1.0 / (1.0 + qg * x)
             dinv = -qg * inv * inv
             psi = 2.0 * inv - 1.0
+            psi2 = psi * psi
             w = tc * (1.0 - inv)
             b = e0 - tc * inv - c
-            f = x / (1.0 + c) + psi * psi * w - zeta * zeta * b
+            f = x / (1.0 + c) + psi2 * w - zeta2 * b
             df = (
                 h2c
                 + 4.0 * psi * dinv * w
-                - psi * psi * tc * dinv
+                - psi2 * tc * dinv
                 + four_p * zeta * b
-                - zeta * zeta * (h2c - tc * dinv)
+                - zeta2 * (h2c - tc * dinv)
             )
         if f == 0.0:
             return x, it

@@ -207,10 +207,11 @@ def solve_planar_fpe(
         x, fx = lo, flo
     else:
         x, fx = hi, f
+    # s1, num and d of the current x carry over from the evaluation of f to that of f'
+    s1 = math.sqrt(1.0 + x * x)
+    num = b + hvk * x
+    d = jh + hh * x * x
     for _ in range(max_iter):
-        s1 = math.sqrt(1.0 + x * x)
-        num = b + hvk * x
-        d = jh + hh * x * x
         dfx = (2.0 * num * hvk * d - num * num * 2.0 * hh * x) / (d * d) - tgh * x / s1
         xn = x - fx / dfx if dfx != 0.0 else lo - 1.0
         if not lo <= xn <= hi:
@@ -219,7 +220,8 @@ def solve_planar_fpe(
         x = xn
         s1 = math.sqrt(1.0 + x * x)
         num = b + hvk * x
-        fx = num * num / (jh + hh * x * x) - tgh * x * x / (1.0 + s1)
+        d = jh + hh * x * x
+        fx = num * num / d - tgh * x * x / (1.0 + s1)
         n_eval += 1
         if fx < 0.0:
             hi = x
@@ -232,12 +234,10 @@ def solve_planar_fpe(
         if step <= tol or hi - lo <= tol or (dfx != 0.0 and abs(fx) <= tol * abs(dfx)):
             break
     else:
-        s1 = math.sqrt(1.0 + x * x)
         return PlanarFPE(
             math.atan(x), x, h * x, h * s1, fx, n_eval, False,
             f"FPE root not converged in {max_iter} iterations (bracket [{lo:.3g}, {hi:.3g}])",
         )
-    s1 = math.sqrt(1.0 + x * x)
     return PlanarFPE(math.atan(x), x, h * x, h * s1, fx, n_eval, True, "")
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -142,44 +143,34 @@ class ConvexPolygon:
         """
         hull = _hull_vertices(points)
         poly = cls(np.array(hull, dtype=float))
-        poly._build_edge_caches(hull)  # every estimator reads them: build them from the floats
+        # every estimator reads the edge data: build it from the hull's own floats
+        poly.__dict__["_lines"] = cls._line_data(hull)
         return poly
 
-    # Edge data as Python floats: the hot paths below run on scalars. Built once, together.
-    def _build_edge_caches(self, v: list[tuple[float, float]] | None = None) -> None:
-        if v is None:
-            v = self.vertices.tolist()
-        edges: list[tuple[float, float, float, float]] = []
-        lines: list[tuple[float, float, float, float, float, float, float]] = []
-        x1, y1 = v[0]
-        for x0, y0 in reversed(v):  # edges (v[i], v[i+1]) built from the last one backward
-            edges.append((x0, y0, x1, y1))
+    # Edge data as Python floats: the hot paths below run on scalars. Built once per polygon.
+    @staticmethod
+    def _line_data(
+        v: list[tuple[float, float]] | list[list[float]],
+    ) -> list[tuple[float, float, float, float, float, float, float]]:
+        lines = []
+        x0, y0 = v[0]
+        for x1, y1 in v[1:] + v[:1]:  # edges (v[i], v[i+1]), counter-clockwise from vertex 0
             ex, ey = x1 - x0, y1 - y0
             ll = ex * ex + ey * ey
             lines.append((x0, y0, ex, ey, 1.0 / math.sqrt(ll), 1.0 / ll, ll))
-            x1, y1 = x0, y0
-        edges.reverse()
-        lines.reverse()
-        self.__dict__["_edge_cache"] = edges
-        self.__dict__["_line_cache"] = lines
+            x0, y0 = x1, y1
+        return lines
 
-    @property
-    def _edges(self) -> list[tuple[float, float, float, float]]:
-        """Per edge (x0, y0, x1, y1), counter-clockwise from vertex 0."""
-        cached = self.__dict__.get("_edge_cache")
-        if cached is None:
-            self._build_edge_caches()
-            cached = self.__dict__["_edge_cache"]
-        return cached
-
-    @property
+    @cached_property
     def _lines(self) -> list[tuple[float, float, float, float, float, float, float]]:
         """Per edge (x0, y0, ex, ey, 1/|e|, 1/|e|^2, |e|^2): origin, direction and lengths."""
-        cached = self.__dict__.get("_line_cache")
-        if cached is None:
-            self._build_edge_caches()
-            cached = self.__dict__["_line_cache"]
-        return cached
+        return self._line_data(self.vertices.tolist())
+
+    @cached_property
+    def _edges(self) -> list[tuple[float, float, float, float]]:
+        """Per edge (x0, y0, x1, y1), counter-clockwise from vertex 0."""
+        v = self.vertices.tolist()
+        return [(x0, y0, x1, y1) for (x0, y0), (x1, y1) in zip(v, v[1:] + v[:1], strict=True)]
 
     @property
     def area(self) -> float:

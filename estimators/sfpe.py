@@ -145,7 +145,7 @@ class SFPE(Estimator):
         dxi_y = b * vy
         xix = cx + dxi_x
         xiy = cy + dxi_y
-        edges = hull._edges  # cached (x0, y0, x1, y1) floats of the CCW hull
+        edges = hull._lines  # cached edge floats of the CCW hull
         # polygon-frame coordinates of G and xi_g (the horizontal ones on flat ground)
         gq = (cx, cy) if slope is None else slope.chart(cx, cy)
         xq = (xix, xiy) if slope is None else slope.chart(xix, xiy)
@@ -333,13 +333,14 @@ def _diagnostics(
     return diag
 
 
-def _inside(edges: list[tuple[float, float, float, float]], px: float, py: float) -> bool:
+def _inside(lines: list[tuple[float, ...]], px: float, py: float) -> bool:
     """Return True when (px, py) is inside the CCW convex polygon or on its boundary.
 
-    Same test as ``ConvexPolygon.contains(p, tol=0)`` without its second pass over the edges.
+    Same test as ``ConvexPolygon.contains(p, tol=0)`` without its second pass over the edges;
+    ``lines`` is the polygon's ``_lines`` (``ex, ey = x1 - x0, y1 - y0``, the same floats).
     """
-    for x0, y0, x1, y1 in edges:
-        if (x1 - x0) * (py - y0) - (y1 - y0) * (px - x0) < 0.0:
+    for x0, y0, ex, ey, _, _, _ in lines:
+        if ex * (py - y0) - ey * (px - x0) < 0.0:
             return False
     return True
 
