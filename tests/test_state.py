@@ -154,6 +154,40 @@ def test_balance_point_is_frozen_with_keyword_construction_and_replace() -> None
     assert "step_required=True" in repr(bp)
 
 
+def test_deferred_balance_point_builds_its_diagnostics_once_at_first_access() -> None:
+    import dataclasses
+
+    calls = []
+
+    def build(a: float, b: tuple[float, float]) -> dict:
+        calls.append(1)
+        return {"valid": False, "reason": "r", "a": a, "b": np.array(b)}
+
+    bp = BalancePoint.deferred(np.ones(3), True, False, build, (2.0, (1.0, 3.0)))
+    assert not bp.valid and bp.step_required and not calls  # valid needs no build
+    assert bp.diagnostics["a"] == 2.0 and bp.diagnostics["b"].tolist() == [1.0, 3.0]
+    assert bp.diagnostics is bp.diagnostics and len(calls) == 1  # built once, then kept
+    assert not bp.valid
+    other = dataclasses.replace(bp, step_required=False)  # as a plain BalancePoint
+    assert other.diagnostics is bp.diagnostics and not other.valid
+    assert "reason': 'r'" in repr(bp)
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        bp.nothing  # noqa: B018
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        bp.diagnostics = {}  # type: ignore[misc]
+
+
+def test_scalars_are_the_states_floats() -> None:
+    for s in (CentroidalState(**good()), CentroidalState.trusted(**_trusted_kwargs())):
+        level, cx, cy, cz, vx, vy, vz, pz, rows = s.scalars
+        assert level is True
+        assert [cx, cy, cz, vx, vy, vz] == s.com.tolist() + s.com_vel.tolist()
+        assert pz == s.ground_point[2] and rows == s.inertia.tolist()
+    a = math.radians(5.0)
+    tilted = CentroidalState(**good(ground_normal=[math.sin(a), 0.0, math.cos(a)]))
+    assert tilted.scalars[0] is False
+
+
 # -- the extractor's trusted constructor: same state, same errors ------------------------------
 def _trusted_kwargs() -> dict:
     return dict(
