@@ -2,23 +2,14 @@
 
 The cluster is what ``ray start`` makes: a head (``ray start --head``) and a second node joined
 to it (``ray start --address``), two raylets on this machine, each with one CPU and its own
-ports. The driver ships the project to the nodes (``runtime_env`` ``py_modules``) and checks
-each node before a trial runs. A bad address is one line, exit status 2, and leaves nothing.
-
-The cluster's processes are stopped by their session id (each ``ray start`` runs in a new
-session, which its daemons and workers inherit), not with ``ray stop``, which stops every Ray
-process on the machine, another user's included.
+ports (:func:`bench.perf.raycluster.local_cluster`, which also stops it by session id). The
+driver ships the project to the nodes (``runtime_env`` ``working_dir``) and checks each node
+before a trial runs. A bad address is one line, exit status 2, and leaves nothing.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-import signal
 import socket
-import subprocess
-import sys
-import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -30,6 +21,8 @@ import pytest
 
 from bench import backends, schema
 from bench.config import SweepConfig
+from bench.perf import raycluster
+from bench.perf.raycluster import LocalCluster
 from bench.sweep import run_sweep
 from estimators.errors import ConfigError
 
@@ -194,130 +187,18 @@ def test_runtime_env_stages_the_project_and_one_thread() -> None:
 
 
 # -- a real cluster: ray start --head, plus a second node joined to it ----------------------------
-def _free_ports(n: int) -> list[int]:
-    socks = []
-    try:
-        for _ in range(n):
-            s = socket.socket()
-            s.bind(("", 0))
-            socks.append(s)
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
-
-
-def _ray_cli() -> str:
-    here = Path(sys.executable).with_name("ray")
-    found = str(here) if here.exists() else shutil.which("ray")
-    if not found:
-        pytest.skip("the ray command is not installed next to this Python")
-    return found
-
-
-def _session_pids(sid: int) -> list[int]:
-    """Live (not zombie) processes of session ``sid``."""
-    pids = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text()
-        except OSError:
-            continue
-        fields = stat.rsplit(")", 1)[1].split()  # state ppid pgrp session ...
-        if int(fields[3]) == sid and fields[0] != "Z" and int(d.name) != os.getpid():
-            pids.append(int(d.name))
-    return pids
-
-
-def _stop_sessions(sids: list[int]) -> None:
-    for sig, wait in ((signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
-        pids = [p for s in sids for p in _session_pids(s)]
-        for pid in pids:
-            try:
-                os.kill(pid, sig)
-            except ProcessLookupError:
-                pass
-        end = time.monotonic() + wait
-        while time.monotonic() < end and any(_session_pids(s) for s in sids):
-            time.sleep(0.2)
-        if not any(_session_pids(s) for s in sids):
-            return
-
-
-class Cluster:
-    """A head and one more node started by ``ray start`` (1 CPU each) on this machine."""
-
-    def __init__(self) -> None:
-        self.cli = _ray_cli()
-        self.temp = tempfile.mkdtemp(prefix="pbray", dir="/tmp")  # short: socket paths
-        self.sids: list[int] = []
-        self.env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
-        self.env.pop("RAY_ADDRESS", None)
-        gcs, dash, *self.head_ports = _free_ports(8)
-        self.address = f"127.0.0.1:{gcs}"
-        self._start(["--head", f"--port={gcs}", "--include-dashboard=false",
-                     f"--dashboard-port={dash}"], self.head_ports)  # fmt: skip
-        self._start([f"--address={self.address}"], _free_ports(6))
-
-    def _start(self, args: list[str], ports: list[int]) -> None:
-        nm, om, agent, agent_grpc, metrics, renv = ports[:6]
-        workers = ",".join(map(str, _free_ports(12)))
-        cmd = [self.cli, "start", *args, "--num-cpus=1", "--disable-usage-stats",
-               f"--temp-dir={self.temp}", "--object-store-memory=80000000",
-               f"--node-manager-port={nm}", f"--object-manager-port={om}",
-               f"--dashboard-agent-listen-port={agent}",
-               f"--dashboard-agent-grpc-port={agent_grpc}", f"--metrics-export-port={metrics}",
-               f"--runtime-env-agent-port={renv}", f"--worker-port-list={workers}"]  # fmt: skip
-        proc = subprocess.Popen(
-            cmd,
-            env=self.env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            start_new_session=True,
-        )
-        self.sids.append(proc.pid)
-        try:
-            log, _ = proc.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            log = "(timed out)"
-        if proc.returncode != 0:
-            self.stop()
-            pytest.fail(f"ray start {' '.join(args)} failed:\n{log[-3000:]}")
-
-    def wait_nodes(self, n: int, timeout: float = 30.0) -> None:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            ray.init(address=self.address, include_dashboard=False, log_to_driver=False)
-            try:
-                alive = [x for x in ray.nodes() if x["Alive"]]
-            finally:
-                ray.shutdown()
-            if len(alive) >= n:
-                return
-            time.sleep(0.5)
-        pytest.fail(f"the cluster at {self.address} did not show {n} nodes in {timeout:g} s")
-
-    def stop(self) -> None:
-        _stop_sessions(self.sids)
-        shutil.rmtree(self.temp, ignore_errors=True)
-
-
 @pytest.fixture(scope="module")
-def cluster() -> Iterator[Cluster]:
-    c = Cluster()
-    try:
-        c.wait_nodes(2)
+def cluster() -> Iterator[LocalCluster]:
+    """A two-node local cluster (:func:`bench.perf.raycluster.local_cluster`)."""
+    why = raycluster.unavailable()
+    if why is not None:
+        pytest.skip(why)
+    with raycluster.local_cluster() as c:
         yield c
-    finally:
-        c.stop()
 
 
 @pytest.mark.slow
-def test_cluster_rows_equal_local_pool_rows(tmp_path: Path, cluster: Cluster) -> None:
+def test_cluster_rows_equal_local_pool_rows(tmp_path: Path, cluster: LocalCluster) -> None:
     sweep = SweepConfig(**SMALL)
     run_sweep(sweep, tmp_path / "local", workers=2, progress=False)
     assert backends.check_address(cluster.address) == cluster.address
@@ -334,7 +215,7 @@ def test_cluster_rows_equal_local_pool_rows(tmp_path: Path, cluster: Cluster) ->
 
 
 @pytest.mark.slow
-def test_every_node_runs_the_shipped_code(cluster: Cluster) -> None:
+def test_every_node_runs_the_shipped_code(cluster: LocalCluster) -> None:
     with backends.runtime_env() as env:
         ray.init(address=cluster.address, include_dashboard=False, log_to_driver=False,
                  runtime_env=env)  # fmt: skip
@@ -349,7 +230,7 @@ def test_every_node_runs_the_shipped_code(cluster: Cluster) -> None:
 
 
 @pytest.mark.slow
-def test_a_node_without_a_dependency_stops_the_run(cluster: Cluster) -> None:
+def test_a_node_without_a_dependency_stops_the_run(cluster: LocalCluster) -> None:
     with backends.runtime_env() as env:
         fake = Path(env["working_dir"]) / "mujoco"  # first on the path: no mujoco there
         fake.mkdir()
@@ -367,7 +248,9 @@ def test_a_node_without_a_dependency_stops_the_run(cluster: Cluster) -> None:
 
 
 @pytest.mark.slow
-def test_a_model_file_missing_on_a_node_stops_the_run(cluster: Cluster, tmp_path: Path) -> None:
+def test_a_model_file_missing_on_a_node_stops_the_run(
+    cluster: LocalCluster, tmp_path: Path
+) -> None:
     with backends.runtime_env() as env:
         ray.init(address=cluster.address, include_dashboard=False, log_to_driver=False,
                  runtime_env=env)  # fmt: skip
@@ -376,3 +259,21 @@ def test_a_model_file_missing_on_a_node_stops_the_run(cluster: Cluster, tmp_path
             backends.check_nodes(models=[str(tmp_path / "nowhere.xml")], timeout=60.0)
     finally:
         ray.shutdown()
+
+
+@pytest.mark.slow
+def test_local_cluster_stops_every_process_it_started_on_an_interrupt(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    seen: dict[str, Any] = {}
+
+    def interrupted(self: LocalCluster, n: int, timeout: float) -> None:
+        seen.update(session=self.session, pids=self.pids(), temp=self.temp)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(LocalCluster, "wait_nodes", interrupted)
+    with pytest.raises(KeyboardInterrupt), raycluster.local_cluster():
+        pytest.fail("the body ran without the nodes")
+    assert len(seen["pids"]) >= 4  # a GCS and two raylets (and their agents) were running
+    assert raycluster.session_pids(seen["session"]) == []
+    assert not Path(seen["temp"]).exists()

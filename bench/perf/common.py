@@ -13,14 +13,15 @@ import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
 
 __all__ = [
-    "Block", "Figure", "Room", "format_room", "interleave", "load_average", "loop", "paired",
-    "step_block", "time_block",
+    "Block", "Figure", "Proc", "Room", "cpu_seconds", "cpu_used", "format_room", "interleave",
+    "load_average", "loop", "paired", "processes", "step_block", "time_block",
 ]  # fmt: skip
 
 #: Key of the raw ``mj_step`` samples every room pairs its figures with.
@@ -119,6 +120,42 @@ class Room:
 def load_average() -> float:
     """The machine's 1-min load average (NaN where the OS has none)."""
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+
+
+class Proc(NamedTuple):
+    """One process as ``/proc/<pid>/stat`` shows it."""
+
+    state: str
+    ppid: int
+    session: int
+    cpu_s: float  # user + system time of all its threads so far [s]
+
+
+def processes() -> dict[int, Proc]:
+    """Every process of the machine now: pid -> :class:`Proc` (empty without ``/proc``)."""
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    out = {}
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue  # gone meanwhile
+        f = stat.rsplit(")", 1)[1].split()  # state ppid pgrp session ... utime stime (11, 12)
+        out[int(d.name)] = Proc(f[0], int(f[1]), int(f[3]), (int(f[11]) + int(f[12])) / tick)
+    return out
+
+
+def cpu_seconds(pick: Callable[[int, Proc], bool]) -> dict[int, float]:
+    """CPU time so far [s] of the processes for which ``pick(pid, proc)`` holds."""
+    return {pid: p.cpu_s for pid, p in processes().items() if pick(pid, p)}
+
+
+def cpu_used(before: Mapping[int, float], after: Mapping[int, float]) -> float:
+    """CPU time [s] used between two :func:`cpu_seconds` (processes started between: all theirs).
+
+    A process that ended between the two is left out (its time is lost).
+    """
+    return sum(c - before.get(pid, 0.0) for pid, c in after.items())
 
 
 def loop(fn: Callable[[], object], calls: int, setup: Callable[[], object] | None = None) -> Block:
