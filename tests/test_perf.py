@@ -179,3 +179,15 @@ def test_torque_check_passes_on_the_same_code_and_catches_a_change(
     np.savez(path, **arrays)
     ok, lines = check.compare(path)
     assert not ok and lines[0].endswith("DIFFERENT")
+
+
+def test_ray_room_without_ray_is_a_note(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    from bench.perf import ray as ray_room
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray: ImportError
+    room = ray_room.run(trials=1)
+    assert room.figures == [] and room.notes[0].startswith("skipped: Ray is not installed")
+    assert format_room(room).splitlines()[1] == f"   {room.notes[0]}"
+    assert json.dumps(perf._plain(room.to_dict()), allow_nan=False)

@@ -4,11 +4,13 @@ The cluster is what ``ray start`` makes: a head (``ray start --head``) and a sec
 to it (``ray start --address``), two raylets on this machine, each with one CPU and its own
 ports (:func:`bench.perf.raycluster.local_cluster`, which also stops it by session id). The
 driver ships the project to the nodes (``runtime_env`` ``working_dir``) and checks each node
-before a trial runs. A bad address is one line, exit status 2, and leaves nothing.
+before a trial runs. A bad address is one line, exit status 2, and leaves nothing. The same
+cluster runs ``bench perf ray`` on a tiny case.
 """
 
 from __future__ import annotations
 
+import math
 import socket
 import threading
 import time
@@ -259,6 +261,27 @@ def test_a_model_file_missing_on_a_node_stops_the_run(
             backends.check_nodes(models=[str(tmp_path / "nowhere.xml")], timeout=60.0)
     finally:
         ray.shutdown()
+
+
+@pytest.mark.slow
+def test_perf_ray_room_runs_end_to_end_on_the_cluster(cluster: LocalCluster) -> None:
+    """``bench perf ray`` on a tiny case: every figure finite and positive (no timing asserted)."""
+    from bench.perf import ray as ray_room
+
+    room = ray_room.run(trials=1, rounds=1, cluster=cluster, sweep=SweepConfig(**SMALL))
+    f = {x.key: x for x in room.figures}
+    assert set(f) == {  # no cluster_startup: the cluster was given
+        "trials_per_min_ray", "trials_per_min_pool", "ray_over_pool", "trials_per_cpu_min_ray",
+        "trials_per_cpu_min_pool", "ray_over_pool_cpu", "ray_startup", "pool_startup",
+    }  # fmt: skip
+    for x in room.figures:
+        assert math.isfinite(x.value) and x.value > 0, x
+    assert f["trials_per_min_ray"].ratio > 0 and f["trials_per_min_pool"].ratio > 0
+    assert f["ray_over_pool"].target == f["ray_over_pool_cpu"].target == ray_room.TARGET
+    one_round = f["trials_per_min_ray"].value / f["trials_per_min_pool"].value
+    assert f["ray_over_pool"].value == pytest.approx(one_round, rel=1e-12)
+    assert room.info["cpus"] == 2 and sum(room.info["ray_nodes"][0].values()) == 2
+    assert not ray.is_initialized() and cluster.pids()  # disconnected; the cluster still up
 
 
 @pytest.mark.slow

@@ -9,6 +9,9 @@ One module per room, each ``run(...) -> Room``:
   estimator, the controller's tick and its breakdown), then the solvers on the tick's QPs;
 - :mod:`~bench.perf.harness`: a trial's cost, trials per minute per worker, the 2-worker
   speed-up;
+- :mod:`~bench.perf.ray`: trials per minute per core on a local two-node Ray cluster
+  (:mod:`~bench.perf.raycluster`) next to the 2-worker pool's, and their ratio by wall time
+  and per CPU-minute used (skipped without Ray);
 - :mod:`~bench.perf.truth`: one state's ground truth (``bench truth``): rollouts per state,
   its wall time on 2 workers, and how the cost grows with the search's resolution.
 
@@ -41,6 +44,7 @@ from estimators.errors import ConfigError
 
 from ..sweep import environment
 from . import controller, estimators, harness, sensing, state
+from . import ray as ray_room
 from . import truth as truth_room
 from .common import Figure, Room, format_room, load_average
 
@@ -53,6 +57,7 @@ ROOMS: dict[str, Callable[[str, int], Room]] = {
     "sensing": lambda model, trials: sensing.run(model),
     "controller": lambda model, trials: controller.run(model),
     "harness": lambda model, trials: harness.run(trials),
+    "ray": lambda model, trials: ray_room.run(trials),
     "truth": lambda model, trials: truth_room.run(model),
 }
 WHAT = (*ROOMS, "all")

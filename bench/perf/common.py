@@ -77,7 +77,7 @@ class Figure:
 
 @dataclass
 class Room:
-    """The figures of one room (``estimators``, ``state``, ``controller``, ``harness``).
+    """The figures of one room (``estimators``, ``state``, ``controller``, ``harness``, ...).
 
     Attributes:
         name: Room name.
@@ -243,7 +243,7 @@ def paired(
 
 
 def _cells(f: Figure) -> tuple[str, str, str, str]:
-    value = f"{f.value:.1f}" if f.unit == "us" else f"{f.value:.3g} {f.unit}"
+    value = {"us": f"{f.value:.1f}", "x": f"{f.value:.2f} x"}.get(f.unit, f"{f.value:.3g} {f.unit}")
     ratio = "" if f.ratio is None else f"{f.ratio:.2f}"
     target = "" if f.target is None else f"{f.target:g}"
     met = {None: "", True: "met", False: "NOT met"}[f.met]
@@ -251,7 +251,12 @@ def _cells(f: Figure) -> tuple[str, str, str, str]:
 
 
 def format_room(room: Room) -> str:
-    """The room's table: one line per figure, its value, ratio to ``mj_step`` and target."""
+    """The room's table: one line per figure, its value, ratio to ``mj_step`` and target.
+
+    A room without figures (skipped: its notes say why) is its title and notes.
+    """
+    if not room.figures:
+        return "\n".join([f"== {room.name}: {room.title} ==", *(f"   {n}" for n in room.notes)])
     lines = [
         f"== {room.name}: {room.title} ==",
         f"   raw mj_step {room.mj_step_us:.2f} us (paired); machine load "

@@ -12,6 +12,7 @@ read it next to the load average.
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from typing import Any
@@ -23,7 +24,7 @@ import models
 from ..backends import default_workers, make_pool, work
 from ..config import SweepConfig, TrialConfig
 from ..trial import run_trial
-from .common import Figure, Room, step_block, time_block
+from .common import Figure, Proc, Room, cpu_seconds, cpu_used, step_block, time_block
 
 __all__ = ["TARGET_SPEEDUP", "run"]
 
@@ -63,16 +64,22 @@ def _serial(picked: list[tuple[int, TrialConfig]], model: str) -> dict[str, Any]
 
 
 def _pool(picked: list[tuple[int, TrialConfig]], model: str, workers: int) -> dict[str, float]:
+    """The jobs of ``picked`` twice over on a warm pool: wall and CPU (this process + workers)."""
     jobs = [(i, c.to_dict()) for i, c in picked] * 2
+    me = os.getpid()
+
+    def mine(pid: int, p: Proc) -> bool:
+        return pid == me or p.ppid == me
+
     t0 = time.perf_counter()
     with make_pool(workers) as ex:
         list(ex.map(_warm, [model] * workers))
         startup = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        cpu0, t0 = cpu_seconds(mine), time.perf_counter()
         rows = [row for _, row in ex.map(work, [j[0] for j in jobs], [j[1] for j in jobs])]
-        total = time.perf_counter() - t0
+        total, cpu = time.perf_counter() - t0, cpu_used(cpu0, cpu_seconds(mine))
     phys = sum((r["sim_time_s"] + r["settle_time_s"]) / r["timestep_s"] for r in rows)
-    return {"startup": startup, "total": total, "n": len(jobs), "phys": phys}
+    return {"startup": startup, "total": total, "n": len(jobs), "phys": phys, "cpu": cpu}
 
 
 def run(trials: int = 4, workers: int = 2) -> Room:

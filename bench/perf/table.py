@@ -32,6 +32,10 @@ ROWS: tuple[tuple[str, str, str], ...] = (
     ("harness", "trials_per_min_serial", "trials/min/worker, serial"),
     ("harness", "trials_per_min_pool", "trials/min/worker, 2-worker pool"),
     ("harness", "speedup", "2-worker speed-up"),
+    ("ray", "trials_per_min_ray", "trials/min/core, Ray (local two-node cluster)"),
+    ("ray", "trials_per_min_pool", "trials/min/core, 2-worker pool (same run)"),
+    ("ray", "ray_over_pool", "Ray per core / pool per core (wall)"),
+    ("ray", "ray_over_pool_cpu", "Ray / pool, trials per CPU-minute used"),
 )
 
 #: (room, figure key, label) of the rows repeated per further model (``<room>@<label>``).
@@ -98,7 +102,7 @@ def markdown(doc: dict[str, Any], before: dict[str, Any] | None = None) -> str:
         fig = fig or {}
         target = fig.get("target")
         met = fig.get("met")
-        sign = ">=" if key == "speedup" else "<="
+        sign = "<=" if fig.get("ratio") is not None else ">="  # as Figure.met: a cap, a floor
         tgt = "-" if target is None else f"{sign} {target:g}x"
         if met is not None:
             tgt += ": met" if met else ": **not met**"
@@ -117,4 +121,3 @@ def _run_line(doc: dict[str, Any]) -> str:
     load = doc.get("load_average_start", [None])[0]
     return (f"of {doc.get('date', '?')}, git {env.get('git_commit', '?')}, load "
             f"average {load if load is None else round(load, 2)} at its start")  # fmt: skip
-
