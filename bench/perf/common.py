@@ -13,14 +13,15 @@ import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
 
 __all__ = [
-    "Block", "Figure", "Room", "format_room", "interleave", "load_average", "loop", "paired",
-    "step_block", "time_block",
+    "Block", "Figure", "Proc", "Room", "cpu_seconds", "cpu_used", "format_room", "interleave",
+    "load_average", "loop", "paired", "processes", "step_block", "time_block",
 ]  # fmt: skip
 
 #: Key of the raw ``mj_step`` samples every room pairs its figures with.
@@ -76,7 +77,7 @@ class Figure:
 
 @dataclass
 class Room:
-    """The figures of one room (``estimators``, ``state``, ``controller``, ``harness``).
+    """The figures of one room (``estimators``, ``state``, ``controller``, ``harness``, ...).
 
     Attributes:
         name: Room name.
@@ -119,6 +120,42 @@ class Room:
 def load_average() -> float:
     """The machine's 1-min load average (NaN where the OS has none)."""
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+
+
+class Proc(NamedTuple):
+    """One process as ``/proc/<pid>/stat`` shows it."""
+
+    state: str
+    ppid: int
+    session: int
+    cpu_s: float  # user + system time of all its threads so far [s]
+
+
+def processes() -> dict[int, Proc]:
+    """Every process of the machine now: pid -> :class:`Proc` (empty without ``/proc``)."""
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    out = {}
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue  # gone meanwhile
+        f = stat.rsplit(")", 1)[1].split()  # state ppid pgrp session ... utime stime (11, 12)
+        out[int(d.name)] = Proc(f[0], int(f[1]), int(f[3]), (int(f[11]) + int(f[12])) / tick)
+    return out
+
+
+def cpu_seconds(pick: Callable[[int, Proc], bool]) -> dict[int, float]:
+    """CPU time so far [s] of the processes for which ``pick(pid, proc)`` holds."""
+    return {pid: p.cpu_s for pid, p in processes().items() if pick(pid, p)}
+
+
+def cpu_used(before: Mapping[int, float], after: Mapping[int, float]) -> float:
+    """CPU time [s] used between two :func:`cpu_seconds` (processes started between: all theirs).
+
+    A process that ended between the two is left out (its time is lost).
+    """
+    return sum(c - before.get(pid, 0.0) for pid, c in after.items())
 
 
 def loop(fn: Callable[[], object], calls: int, setup: Callable[[], object] | None = None) -> Block:
@@ -206,7 +243,7 @@ def paired(
 
 
 def _cells(f: Figure) -> tuple[str, str, str, str]:
-    value = f"{f.value:.1f}" if f.unit == "us" else f"{f.value:.3g} {f.unit}"
+    value = {"us": f"{f.value:.1f}", "x": f"{f.value:.2f} x"}.get(f.unit, f"{f.value:.3g} {f.unit}")
     ratio = "" if f.ratio is None else f"{f.ratio:.2f}"
     target = "" if f.target is None else f"{f.target:g}"
     met = {None: "", True: "met", False: "NOT met"}[f.met]
@@ -214,7 +251,12 @@ def _cells(f: Figure) -> tuple[str, str, str, str]:
 
 
 def format_room(room: Room) -> str:
-    """The room's table: one line per figure, its value, ratio to ``mj_step`` and target."""
+    """The room's table: one line per figure, its value, ratio to ``mj_step`` and target.
+
+    A room without figures (skipped: its notes say why) is its title and notes.
+    """
+    if not room.figures:
+        return "\n".join([f"== {room.name}: {room.title} ==", *(f"   {n}" for n in room.notes)])
     lines = [
         f"== {room.name}: {room.title} ==",
         f"   raw mj_step {room.mj_step_us:.2f} us (paired); machine load "
