@@ -128,6 +128,15 @@ class ControllerConfig:
             swing foot cannot go) instead of following it back.
         target_freeze_phase: The live target stops following the estimator from this swing
             phase on (a late change cannot be followed: the foot lands before reaching it).
+        target_hold_captured: During a swing, keep the last target while it (nearly) catches
+            the LIPM ICP at touchdown and the estimator's new one would not (the ICP there,
+            with the COP on the stance foot, beyond the new foot's half width:
+            ``StepPlanner._residual``; "nearly" and "would not" by ``target_hold_margin``).
+            The SFPE's point can jump to its turn-back branch beside the stance foot right
+            after lift-off (booster_t1 backward: from 0.25 m to 0.08 m behind it); following
+            it landed the foot nearly in place.
+        target_hold_margin: The held target's residual may be up to this, and the new one's
+            must exceed it by more than this, for the hold [foot lengths].
         foot_choice_margin: In double support the foot whose step leaves the LIPM closer to
             capturable by more than this swings, else the leading foot along the fall
             [foot lengths].
@@ -223,6 +232,8 @@ class ControllerConfig:
     target_speed: float = 2.0
     target_hold_when_no_step: bool = True
     target_freeze_phase: float = 0.7
+    target_hold_captured: bool = True
+    target_hold_margin: float = 0.2
     foot_choice_margin: float = 0.2
     swing_time_min_ratio: float = 0.7
     capture_margin: float = 3.0
@@ -268,6 +279,7 @@ class ControllerConfig:
         for name in (
             "stepping", "hold_upper_body", "target_hold_when_no_step", "cop_limited",
             "hip_strategy", "hip_in_swing", "target_projection", "hip_hold",
+            "target_hold_captured",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name}: expected True or False, got {getattr(self, name)!r}")
@@ -302,7 +314,7 @@ class ControllerConfig:
             "trigger_hold", "trigger_margin", "swing_clearance", "com_drop",
             "double_support_time", "foot_choice_margin", "cop_margin", "hip_ratio",
             "capture_margin",
-            "recentre_ratio", "capture_cop_reach", "hip_icp_margin",
+            "recentre_ratio", "capture_cop_reach", "hip_icp_margin", "target_hold_margin",
         ):  # fmt: skip
             _positive(name, getattr(self, name), allow_zero=True)
         for name in ("reg_qdd", "reg_force"):

@@ -234,8 +234,15 @@ class StepPlanner:
         assert i is not None
         follow = bp.step_required or not cfg.target_hold_when_no_step
         if follow and self.swing.phase(t) < cfg.target_freeze_phase:
-            # follow the plan, at most target_speed [m/s]
-            new = self._target(bp, state, i, max(self.swing.t_end - t, 0.0))
+            # follow the plan, at most target_speed [m/s]; but a target that (nearly) catches
+            # the ICP at touchdown (LIPM, see _residual) is not given up for one that does not
+            t_rem = max(self.swing.t_end - t, 0.0)
+            new = self._target(bp, state, i, t_rem)
+            if cfg.target_hold_captured:
+                m = cfg.target_hold_margin * self.foot_length
+                held = self._residual(state, i, self.live_target[:2], t_rem)
+                if held <= m and self._residual(state, i, new, t_rem) > held + m:
+                    new = self.live_target[:2]
             d = new - self.live_target[:2]
             dn = float(np.hypot(*d))
             lim = cfg.target_speed * self.dt
@@ -327,6 +334,27 @@ class StepPlanner:
         res_step = max(float(np.hypot(*(xi_td - np.asarray(target, float)))) - r_new, 0.0)
         near = -self.support.signed_distance(xi) <= self.cfg.step_veto_margin * self.foot_length
         return res_step < res_stand or not near
+
+    def _residual(self, state: CentroidalState, i: int, target: np.ndarray, t_rem: float) -> float:
+        """How far a landing of foot ``i`` at ``target`` (2,) leaves the LIPM from captured [m].
+
+        The model of :meth:`step_helps`: the COP stays on the stance foot (its point of the
+        planner's capture model) for the remaining swing time ``t_rem`` [s], the ICP reaches
+        ``xi_td = p + (xi - p) e^{omega t_rem}``, and the residual is its distance from
+        ``target`` beyond the new foot's half width (0: the new foot catches it).
+        """
+        q = self.q
+        xi = capture.icp(state.com[:2], state.com_vel[:2], self.omega)
+        j = 1 - i
+        foot = ConvexPolygon.from_points(q.corner_pos[j][:, :2])
+        s_j = q.sole_pos[j, :2]
+        if foot.contains(xi):
+            p = xi
+        else:
+            p = s_j + self.cfg.capture_cop_reach * (foot.closest_boundary_point(xi) - s_j)
+        xi_td = p + (xi - p) * math.exp(self.omega * t_rem)
+        r_new = 0.5 * min(self.foot_length, self.foot_width)
+        return max(float(np.hypot(*(xi_td - np.asarray(target, float)))) - r_new, 0.0)
 
     def _choose_foot(self, bp: BalancePoint, state: CentroidalState) -> int:
         """Swing foot in double support: the one that leaves the LIPM most capturable.

@@ -153,3 +153,59 @@ def test_no_step_anywhere_while_the_icp_is_inside_the_support(planner) -> None:
         assert _trigger(planner, st, [*point, 0.0], veto=True) == "", point
         lifted += _trigger(planner, st, [*point, 0.0], veto=False) == "liftoff"
     assert lifted == len(points)  # without the veto every call lifts a foot
+
+
+_NO_POINT = BalancePoint(np.full(3, np.nan), True, {"valid": False})  # -> the capture target
+
+
+def _swing_ticks(planner, st: CentroidalState, point, hold: bool, n: int = 20) -> np.ndarray:
+    """Lift the right foot toward the LIPM capture target, then ``n`` swing ticks with a
+    driving point at ``point`` (2 ms each, early in the swing); return the live target (2,)."""
+    from dataclasses import replace
+
+    cfg0 = planner.cfg
+    planner.cfg = replace(cfg0, target_hold_captured=hold)
+    try:
+        planner.stance, planner.swing_foot, planner.steps = (True, True), None, []
+        t0 = 1.0
+        planner._lift(t0, 1, planner._target(_NO_POINT, st, 1, planner.T_nom), {}, "test")
+        bp = BalancePoint(np.asarray(point, float), True, {"valid": True})
+        for k in range(1, n + 1):  # no contact is asked for this early (data unused)
+            planner._swing_tick(None, t0 + k * planner.dt, bp, st)
+        return planner.live_target[:2].copy()
+    finally:
+        planner.cfg = cfg0
+        planner.swing_foot, planner.stance, planner.steps = None, (True, True), []
+
+
+def test_a_swing_target_that_catches_the_icp_is_not_given_up_for_one_that_does_not(
+    planner,
+) -> None:
+    # pushed backward from double support: the right foot swings, the ICP behind the left
+    # (stance) heel. The target at lift-off (the LIPM capture target) catches the ICP at
+    # touchdown; a driving point that jumps beside the stance foot (the SFPE's turn-back
+    # branch did on booster_t1) would land the foot nearly in place with the ICP far behind
+    # it: the swing keeps its target. Without the rule the jump is followed (a shorter
+    # step), and a point within the margin is followed with it.
+    q = planner.q
+    centre = q.sole_pos[:, :2].mean(axis=0)
+    heel = float(np.min(q.corner_pos[0][:, 0]))
+    v = (centre[0] - heel + 0.5 * planner.foot_length) * planner.omega  # ICP behind the heel
+    st = _state(centre, [-v, 0.0], h=planner.h)
+    t_rem = planner.T_nom
+    lift = planner._target(_NO_POINT, st, 1, t_rem)
+    m = planner.cfg.target_hold_margin * planner.foot_length
+    assert planner._residual(st, 1, lift, t_rem) <= m  # the capture target catches
+    beside = [float(q.sole_pos[0, 0]), float(centre[1]), 0.0]  # beside the stance foot
+    short = planner._target(BalancePoint(np.array(beside), True, {}), st, 1, t_rem)
+    assert planner._residual(st, 1, short, t_rem) > m + planner._residual(st, 1, lift, t_rem)
+    lift_now = _swing_ticks(planner, st, beside, hold=True, n=0)
+    np.testing.assert_allclose(_swing_ticks(planner, st, beside, hold=True), lift_now, atol=1e-12)
+    n = 20
+    step = planner.cfg.target_speed * planner.dt
+    moved = _swing_ticks(planner, st, beside, hold=False, n=n)
+    assert np.hypot(*(moved - lift_now)) == pytest.approx(n * step, rel=1e-6)
+    assert np.hypot(*(moved - q.sole_pos[0, :2])) < np.hypot(*(lift_now - q.sole_pos[0, :2]))
+    near = [float(lift_now[0]) + 0.5 * m, float(lift_now[1]), 0.0]  # within the margin
+    followed = _swing_ticks(planner, st, near, hold=True, n=n)
+    assert np.hypot(*(followed - lift_now)) > 0.5 * min(n * step, 0.5 * m)
