@@ -162,6 +162,9 @@ class ControllerConfig:
         step_veto_margin: The veto applies while the ICP is at most this far outside the
             support polygon [foot lengths]; 0.15 is the ICP excess beyond the ankle bound that
             the hip strategy held without a step on atlas (0.50 vs 0.38 m/s forward).
+        closing_margin: After a step, in double support, with the ICP over neither sole and
+            closer than this to the support polygon's edge, the trailing foot steps (a closing
+            step, ``StepPlanner.closing_foot``) [half foot widths]; 0: never.
         max_steps: Largest number of steps in one trial.
         touchdown_min_phase: Swing phase (0..1) from which a foot-floor contact counts as
             touchdown (earlier only within half a foot length of the target).
@@ -243,6 +246,7 @@ class ControllerConfig:
     double_support_time: float = 0.1
     step_veto: bool = True
     step_veto_margin: float = 0.15
+    closing_margin: float = 1.0
     max_steps: int = 6
     touchdown_min_phase: float = 0.8
     forced_foot: str = ""
@@ -313,7 +317,7 @@ class ControllerConfig:
             "reg_torque", "contact_damping", "min_normal_ratio", "joint_limit_margin",
             "trigger_hold", "trigger_margin", "swing_clearance", "com_drop",
             "double_support_time", "foot_choice_margin", "cop_margin", "hip_ratio",
-            "capture_margin",
+            "capture_margin", "closing_margin",
             "recentre_ratio", "capture_cop_reach", "hip_icp_margin", "target_hold_margin",
         ):  # fmt: skip
             _positive(name, getattr(self, name), allow_zero=True)

@@ -7,6 +7,9 @@ leg reach), so the same rules serve any humanoid.
 - **Trigger**: the driving estimator's ``step_required`` held for ``trigger_hold``, or its
   point more than ``trigger_margin`` foot lengths outside the support polygon; not during a
   swing, not within ``double_support_time`` of the last touchdown, at most ``max_steps``.
+  After a step, in double support, also a closing step of the trailing foot while the ICP lies
+  over neither sole and within ``closing_margin`` half foot widths of the support polygon's
+  edge (:meth:`StepPlanner.closing_foot`).
 - **Fall direction** ``e``: from the stance support's centre to the instantaneous capture point
   ``xi = G + v / omega`` (the DCM on flat ground), falling back to the estimator's point.
 - **Swing foot**: in single support the free foot. In double support the foot whose step
@@ -216,16 +219,21 @@ class StepPlanner:
         margin = cfg.trigger_margin * self.foot_length
         outside = bool(np.all(np.isfinite(pt))) and (-self.support.signed_distance(pt[:2]) > margin)
         held = bp.step_required and t_req >= cfg.trigger_hold - 1e-12
-        if not (held or outside):
-            return ""
         double = self.stance[0] and self.stance[1]
-        i = self._choose_foot(bp, state) if double else (1 if self.stance[0] else 0)
-        target = self._target(bp, state, i, self.T_nom)
-        if double and cfg.step_veto and not self.step_helps(state, i, target):
+        if held or outside:
+            i = self._choose_foot(bp, state) if double else (1 if self.stance[0] else 0)
+            target = self._target(bp, state, i, self.T_nom)
+            if not (double and cfg.step_veto and not self.step_helps(state, i, target)):
+                preds = {n: b.point.copy() for n, b in points.items()}
+                self._lift(t, i, target, preds, "hold" if held else "margin")
+                return "liftoff"
             self.vetoed += 1
+        # standing without margin (called or not, vetoed or not): the trailing foot closes up
+        close = self.closing_foot(state)
+        if close is None:
             return ""
         preds = {n: b.point.copy() for n, b in points.items()}
-        self._lift(t, i, target, preds, "hold" if held else "margin")
+        self._lift(t, close, self._target(bp, state, close, self.T_nom), preds, "close")
         return "liftoff"
 
     def _swing_tick(self, data: Any, t: float, bp: BalancePoint, state: CentroidalState) -> str:
@@ -355,6 +363,35 @@ class StepPlanner:
         xi_td = p + (xi - p) * math.exp(self.omega * t_rem)
         r_new = 0.5 * min(self.foot_length, self.foot_width)
         return max(float(np.hypot(*(xi_td - np.asarray(target, float)))) - r_new, 0.0)
+
+    def closing_foot(self, state: CentroidalState) -> int | None:
+        """After a step, in double support: the foot to close up with, or None (stand).
+
+        A landing may leave the ICP ``xi`` on the bridge between the feet (over neither sole)
+        next to the support polygon's edge: a free foot must land at least the lateral
+        spacing beside the stance foot, so after a step along the stance foot's line the ICP
+        lies on the diagonal edge of the staggered polygon (atlas on its left foot, pushed
+        forward or backward). There standing has no margin: only the two feet's combined COP
+        reaches that edge, and while the forward momentum is absorbed the ICP slides along it
+        and leaves it sideways, and a step taken then starts with the COM far to the side of
+        the stance foot. A step that catches the ICP puts it within the new sole, half a foot
+        width (``r``) from its edge; standing is kept only while it leaves more than
+        ``closing_margin`` r between the ICP and the support's edge. Otherwise the trailing
+        foot (the one farther from the ICP) steps: the stance foot nearest the ICP keeps the
+        LIPM divergence over the swing smallest, ``|xi - s| e^(omega T)``. Not before the first
+        step of a trial: there standing is the ankle and hip regime the step veto measures.
+        """
+        cfg, q = self.cfg, self.q
+        if cfg.closing_margin <= 0.0 or not self.steps or not (self.stance[0] and self.stance[1]):
+            return None
+        xi = capture.icp(state.com[:2], state.com_vel[:2], self.omega)
+        r = 0.5 * min(self.foot_length, self.foot_width)
+        if self.support.signed_distance(xi) >= cfg.closing_margin * r:
+            return None
+        if any(ConvexPolygon.from_points(q.corner_pos[j][:, :2]).contains(xi) for j in range(2)):
+            return None  # over a sole: its own ankle holds it
+        d = [float(np.hypot(*(q.sole_pos[j, :2] - xi))) for j in range(2)]
+        return 0 if d[0] > d[1] else 1
 
     def _choose_foot(self, bp: BalancePoint, state: CentroidalState) -> int:
         """Swing foot in double support: the one that leaves the LIPM most capturable.

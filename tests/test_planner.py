@@ -209,3 +209,80 @@ def test_a_swing_target_that_catches_the_icp_is_not_given_up_for_one_that_does_n
     near = [float(lift_now[0]) + 0.5 * m, float(lift_now[1]), 0.0]  # within the margin
     followed = _swing_ticks(planner, st, near, hold=True, n=n)
     assert np.hypot(*(followed - lift_now)) > 0.5 * min(n * step, 0.5 * m)
+
+
+def _staggered(planner, lead: np.ndarray) -> None:
+    """Soles of the planner's size, level, heading +x: left at the origin, right at ``lead``."""
+    from estimators.geometry import ConvexPolygon
+
+    q, hl, hw = planner.q, 0.5 * planner.foot_length, 0.5 * planner.foot_width
+    box = np.array([[hl, hw], [hl, -hw], [-hl, -hw], [-hl, hw]])
+    for j, c in enumerate((np.zeros(2), np.asarray(lead, float))):
+        q.sole_pos[j, :2], q.sole_pos[j, 2] = c, 0.0
+        q.corner_pos[j, :, :2], q.corner_pos[j, :, 2] = c + box, 0.0
+        q.foot_rot[j] = np.eye(3)
+    planner.support = ConvexPolygon.from_points(q.corner_pos.reshape(-1, 3)[:, :2])
+
+
+def test_a_closing_step_leaves_the_lipm_icp_more_margin_than_standing(planner) -> None:
+    # the first step from the left foot along its line, as the planner clips it: the right
+    # foot a full reach ahead, the lateral spacing to the side; the ICP at rest on the bridge
+    # next to the staggered polygon's diagonal edge, over neither sole
+    from dataclasses import replace
+
+    from controllers.stepping import StepEvent
+    from estimators.geometry import ConvexPolygon
+
+    q = planner.q
+    saved = (q.sole_pos.copy(), q.corner_pos.copy(), q.foot_rot.copy(), planner.support)
+    cfg0 = planner.cfg
+    try:
+        sp, reach = planner.spacing, planner.max_step
+        lead = np.array([math.sqrt(reach**2 - sp**2), -sp])
+        _staggered(planner, lead)
+        soles = [ConvexPolygon.from_points(q.corner_pos[j][:, :2]) for j in range(2)]
+        r = 0.5 * min(planner.foot_length, planner.foot_width)
+        # along the diagonal, just inside the edge, off both soles
+        edge_a, edge_b = q.corner_pos[0, 0, :2], q.corner_pos[1, 0, :2]  # the toe-left corners
+        n = np.array([edge_b[1] - edge_a[1], edge_a[0] - edge_b[0]])
+        n *= np.sign(np.dot(n, planner.support.centroid - edge_a)) / np.hypot(*n)  # inward
+        xi = 0.5 * (edge_a + edge_b) + 0.2 * r * n
+        st = _state(xi, [0.0, 0.0], h=planner.h)
+        sd_stand = planner.support.signed_distance(xi)
+        assert 0.0 < sd_stand < cfg0.closing_margin * r
+        assert not any(f.contains(xi) for f in soles)
+        planner.steps = []
+        assert planner.closing_foot(st) is None  # no step yet: the ankle/hip regime
+        planner.steps = [StepEvent("right", 0.0, np.zeros(3), {})]
+        planner.stance, planner.swing_foot = (True, True), None
+        i = planner.closing_foot(st)
+        d = [np.hypot(*(q.sole_pos[j, :2] - xi)) for j in range(2)]
+        assert i == int(np.argmax(d)) == 0  # the trailing (left) foot
+        # the LIPM over the swing, COP at the stance (leading) sole's centre
+        s = q.sole_pos[1 - i, :2]
+        bad = BalancePoint(np.array([np.nan, np.nan, 0.0]), False, {"valid": False})
+        target = planner._target(bad, st, i, planner.T_nom)
+        xi_td = s + (xi - s) * math.exp(planner.omega * planner.swing_duration(i, target))
+        hl, hw = 0.5 * planner.foot_length, 0.5 * planner.foot_width
+        new = target + np.array([[hl, hw], [hl, -hw], [-hl, -hw], [-hl, hw]])
+        after = ConvexPolygon.from_points(np.vstack([q.corner_pos[1 - i][:, :2], new]))
+        assert after.signed_distance(xi_td) > sd_stand  # the step leaves more margin
+        # the trigger takes it with a driving point that calls no step, and the veto on
+        inside = BalancePoint(np.array([*xi, 0.0]), False, {"valid": True})
+        planner.cfg = replace(cfg0, step_veto=True)
+        planner.t_req0, planner.t_touchdown = None, -math.inf
+        assert planner._trigger_tick(1.0, inside, st, {"sfpe": inside}) == "liftoff"
+        assert planner.steps[-1].reason == "close" and planner.swing_foot == i
+        # with the ICP deep inside, or over a sole, or closing off: stand
+        planner.steps, planner.swing_foot, planner.stance = planner.steps[:1], None, (True, True)
+        centre = q.sole_pos[:, :2].mean(axis=0)
+        assert planner.support.signed_distance(centre) >= cfg0.closing_margin * r
+        assert planner.closing_foot(_state(centre, [0.0, 0.0], h=planner.h)) is None
+        assert planner.closing_foot(_state(lead, [0.0, 0.0], h=planner.h)) is None
+        planner.cfg = replace(cfg0, closing_margin=0.0)
+        assert planner.closing_foot(st) is None
+    finally:
+        planner.cfg = cfg0
+        q.sole_pos[:], q.corner_pos[:], q.foot_rot[:] = saved[0], saved[1], saved[2]
+        planner.support, planner.steps = saved[3], []
+        planner.swing_foot, planner.stance = None, (True, True)
