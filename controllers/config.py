@@ -162,7 +162,8 @@ class ControllerConfig:
         step_veto_margin: The veto applies while the ICP is at most this far outside the
             support polygon [foot lengths]; 0.15 is the ICP excess beyond the ankle bound that
             the hip strategy held without a step on atlas (0.50 vs 0.38 m/s forward).
-        closing_margin: After a step, in double support, with the ICP over neither sole and
+        closing_margin: After a step triggered in single support (or a closing step), in
+            double support, with the ICP over neither sole and
             closer than this to the support polygon's edge, the trailing foot steps (a closing
             step, ``StepPlanner.closing_foot``) [half foot widths]; 0: never.
         max_steps: Largest number of steps in one trial.

@@ -7,7 +7,8 @@ leg reach), so the same rules serve any humanoid.
 - **Trigger**: the driving estimator's ``step_required`` held for ``trigger_hold``, or its
   point more than ``trigger_margin`` foot lengths outside the support polygon; not during a
   swing, not within ``double_support_time`` of the last touchdown, at most ``max_steps``.
-  After a step, in double support, also a closing step of the trailing foot while the ICP lies
+  After a step triggered in single support (or a closing step), in double support, also a
+  closing step of the trailing foot while the ICP lies
   over neither sole and within ``closing_margin`` half foot widths of the support polygon's
   edge (:meth:`StepPlanner.closing_foot`).
 - **Fall direction** ``e``: from the stance support's centre to the instantaneous capture point
@@ -90,6 +91,7 @@ class StepPlanner:
         self.t_touchdown = -math.inf
         self.support = ConvexPolygon.from_points([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
         self.vetoed = 0
+        self.closing_armed = False  # the last step left no foot choice (see closing_foot)
         self._plane: tuple[float, float, float, float, float] | None = None  # set_ground
         self._sole_above = 0.0
 
@@ -150,6 +152,7 @@ class StepPlanner:
         self.t_touchdown = -math.inf
         self.live_target[:] = 0.0
         self.vetoed = 0
+        self.closing_armed = False
 
     # ------------------------------------------------------------------------------------
     def update(
@@ -226,6 +229,7 @@ class StepPlanner:
             if not (double and cfg.step_veto and not self.step_helps(state, i, target)):
                 preds = {n: b.point.copy() for n, b in points.items()}
                 self._lift(t, i, target, preds, "hold" if held else "margin")
+                self.closing_armed = not double  # the free foot, no choice
                 return "liftoff"
             self.vetoed += 1
         # standing without margin (called or not, vetoed or not): the trailing foot closes up
@@ -234,6 +238,7 @@ class StepPlanner:
             return ""
         preds = {n: b.point.copy() for n, b in points.items()}
         self._lift(t, close, self._target(bp, state, close, self.T_nom), preds, "close")
+        self.closing_armed = True  # its landing may leave the ICP on a bridge again
         return "liftoff"
 
     def _swing_tick(self, data: Any, t: float, bp: BalancePoint, state: CentroidalState) -> str:
@@ -376,18 +381,28 @@ class StepPlanner:
         and leaves it sideways, and a step taken then starts with the COM far to the side of
         the stance foot. A step that catches the ICP puts it within the new sole, half a foot
         width (``r``) from its edge; standing is kept only while it leaves more than
-        ``closing_margin`` r between the ICP and the support's edge. Otherwise the trailing
+        ``closing_margin`` r between the ICP and the support's edge; up to
+        ``step_veto_margin`` foot lengths outside it (the veto's "standing nearly captures",
+        beyond it the estimator's calls are taken unvetoed). Otherwise the trailing
         foot (the one farther from the ICP) steps: the stance foot nearest the ICP keeps the
         LIPM divergence over the swing smallest, ``|xi - s| e^(omega T)``. Not before the first
         step of a trial: there standing is the ankle and hip regime the step veto measures.
+        Only after a step triggered in single support (the free foot had to step, with no
+        choice of foot: ``closing_armed``) or a closing step: after a step of the foot the
+        planner chose, measured on atlas, compact and the Menagerie G1 standing double, the
+        ICP held 0.0-0.03 m inside (G1: 0.015-0.027 m, closing steps there fell at 0.6 and
+        0.8 m/s where standing held).
         """
         cfg, q = self.cfg, self.q
-        if cfg.closing_margin <= 0.0 or not self.steps or not (self.stance[0] and self.stance[1]):
+        if cfg.closing_margin <= 0.0 or not (self.closing_armed and self.steps):
+            return None
+        if not (self.stance[0] and self.stance[1]):
             return None
         xi = capture.icp(state.com[:2], state.com_vel[:2], self.omega)
         r = 0.5 * min(self.foot_length, self.foot_width)
-        if self.support.signed_distance(xi) >= cfg.closing_margin * r:
-            return None
+        sd = self.support.signed_distance(xi)
+        if not -cfg.step_veto_margin * self.foot_length <= sd < cfg.closing_margin * r:
+            return None  # margin enough, or so far out that the estimator's call is the rule
         if any(ConvexPolygon.from_points(q.corner_pos[j][:, :2]).contains(xi) for j in range(2)):
             return None  # over a sole: its own ankle holds it
         d = [float(np.hypot(*(q.sole_pos[j, :2] - xi))) for j in range(2)]

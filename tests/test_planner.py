@@ -225,7 +225,8 @@ def _staggered(planner, lead: np.ndarray) -> None:
 
 
 def test_a_closing_step_leaves_the_lipm_icp_more_margin_than_standing(planner) -> None:
-    # the first step from the left foot along its line, as the planner clips it: the right
+    # the first step from the left foot along its line, as the planner clips it (in single
+    # support: the free right foot, no choice of foot): the right
     # foot a full reach ahead, the lateral spacing to the side; the ICP at rest on the bridge
     # next to the staggered polygon's diagonal edge, over neither sole
     from dataclasses import replace
@@ -251,10 +252,13 @@ def test_a_closing_step_leaves_the_lipm_icp_more_margin_than_standing(planner) -
         sd_stand = planner.support.signed_distance(xi)
         assert 0.0 < sd_stand < cfg0.closing_margin * r
         assert not any(f.contains(xi) for f in soles)
-        planner.steps = []
+        planner.steps, planner.closing_armed = [], True
         assert planner.closing_foot(st) is None  # no step yet: the ankle/hip regime
         planner.steps = [StepEvent("right", 0.0, np.zeros(3), {})]
         planner.stance, planner.swing_foot = (True, True), None
+        planner.closing_armed = False  # after a step of a foot the planner chose: stand
+        assert planner.closing_foot(st) is None
+        planner.closing_armed = True  # after a step triggered in single support (the free foot)
         i = planner.closing_foot(st)
         d = [np.hypot(*(q.sole_pos[j, :2] - xi)) for j in range(2)]
         assert i == int(np.argmax(d)) == 0  # the trailing (left) foot
@@ -284,5 +288,5 @@ def test_a_closing_step_leaves_the_lipm_icp_more_margin_than_standing(planner) -
     finally:
         planner.cfg = cfg0
         q.sole_pos[:], q.corner_pos[:], q.foot_rot[:] = saved[0], saved[1], saved[2]
-        planner.support, planner.steps = saved[3], []
+        planner.support, planner.steps, planner.closing_armed = saved[3], [], False
         planner.swing_foot, planner.stance = None, (True, True)
