@@ -165,7 +165,10 @@ class ControllerConfig:
         closing_margin: After a step triggered in single support (or a closing step), in
             double support, with the ICP over neither sole and
             closer than this to the support polygon's edge, the trailing foot steps (a closing
-            step, ``StepPlanner.closing_foot``) [half foot widths]; 0: never.
+            step, ``StepPlanner.closing_foot``) [half foot widths]; 0: never. 0.5: on atlas on
+            its left foot the ICP sat 0.15-0.26 half widths inside after the landings that fell
+            (0.8-0.9 m/s forward) and 0.8 where standing held (0.6 m/s backward, where a
+            closing step at 1.0 fell).
         max_steps: Largest number of steps in one trial.
         touchdown_min_phase: Swing phase (0..1) from which a foot-floor contact counts as
             touchdown (earlier only within half a foot length of the target).
@@ -247,7 +250,7 @@ class ControllerConfig:
     double_support_time: float = 0.1
     step_veto: bool = True
     step_veto_margin: float = 0.15
-    closing_margin: float = 1.0
+    closing_margin: float = 0.5
     max_steps: int = 6
     touchdown_min_phase: float = 0.8
     forced_foot: str = ""
