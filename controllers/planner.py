@@ -331,20 +331,10 @@ class StepPlanner:
         from the inner foot is no better than standing, but it is what makes the next, outer
         step possible (N-step capturability).
         """
-        q = self.q
         xi = capture.icp(state.com[:2], state.com_vel[:2], self.omega)
-        grow = math.exp(self.omega * self.swing_duration(i, target))
-        res_stand = max(-self.support.signed_distance(xi), 0.0) * grow
-        j = 1 - i
-        foot = ConvexPolygon.from_points(q.corner_pos[j][:, :2])
-        s_j = q.sole_pos[j, :2]
-        if foot.contains(xi):
-            p = xi
-        else:
-            p = s_j + self.cfg.capture_cop_reach * (foot.closest_boundary_point(xi) - s_j)
-        xi_td = p + (xi - p) * grow
-        r_new = 0.5 * min(self.foot_length, self.foot_width)
-        res_step = max(float(np.hypot(*(xi_td - np.asarray(target, float)))) - r_new, 0.0)
+        t_swing = self.swing_duration(i, target)
+        res_stand = max(-self.support.signed_distance(xi), 0.0) * math.exp(self.omega * t_swing)
+        res_step = self._residual(state, i, target, t_swing)
         near = -self.support.signed_distance(xi) <= self.cfg.step_veto_margin * self.foot_length
         return res_step < res_stand or not near
 
