@@ -8,9 +8,9 @@ leg reach), so the same rules serve any humanoid.
   point more than ``trigger_margin`` foot lengths outside the support polygon; not during a
   swing, not within ``double_support_time`` of the last touchdown, at most ``max_steps``.
   After a step triggered in single support (or a closing step), in double support, also a
-  closing step of the trailing foot while the ICP lies
-  over neither sole and within ``closing_margin`` half foot widths of the support polygon's
-  edge (:meth:`StepPlanner.closing_foot`).
+  closing step of the trailing foot while the ICP lies over neither sole and within
+  ``closing_margin`` half foot widths of the support polygon's edge
+  (:meth:`StepPlanner.closing_foot`).
 - **Fall direction** ``e``: from the stance support's centre to the instantaneous capture point
   ``xi = G + v / omega`` (the DCM on flat ground), falling back to the estimator's point.
 - **Swing foot**: in single support the free foot. In double support the foot whose step
@@ -346,18 +346,26 @@ class StepPlanner:
         ``xi_td = p + (xi - p) e^{omega t_rem}``, and the residual is its distance from
         ``target`` beyond the new foot's half width (0: the new foot catches it).
         """
-        q = self.q
         xi = capture.icp(state.com[:2], state.com_vel[:2], self.omega)
-        j = 1 - i
-        foot = ConvexPolygon.from_points(q.corner_pos[j][:, :2])
-        s_j = q.sole_pos[j, :2]
+        xi_td = self._icp_at_touchdown(xi, 1 - i, t_rem)
+        r_new = 0.5 * min(self.foot_length, self.foot_width)
+        return max(float(np.hypot(*(xi_td - np.asarray(target, float)))) - r_new, 0.0)
+
+    def _icp_at_touchdown(self, xi: np.ndarray, stance: int, t: float) -> np.ndarray:
+        """The LIPM ICP (2,) after ``t`` [s] on foot ``stance`` alone, from ``xi`` now.
+
+        The COP is held at the stance foot's point of the planner's capture model: ``xi``
+        itself over the sole, else ``capture_cop_reach`` of the way from the sole centre to
+        its edge point nearest ``xi``; then ``xi_td = p + (xi - p) e^{omega t}``.
+        """
+        q = self.q
+        foot = ConvexPolygon.from_points(q.corner_pos[stance][:, :2])
+        s = q.sole_pos[stance, :2]
         if foot.contains(xi):
             p = xi
         else:
-            p = s_j + self.cfg.capture_cop_reach * (foot.closest_boundary_point(xi) - s_j)
-        xi_td = p + (xi - p) * math.exp(self.omega * t_rem)
-        r_new = 0.5 * min(self.foot_length, self.foot_width)
-        return max(float(np.hypot(*(xi_td - np.asarray(target, float)))) - r_new, 0.0)
+            p = s + self.cfg.capture_cop_reach * (foot.closest_boundary_point(xi) - s)
+        return p + (xi - p) * math.exp(self.omega * t)
 
     def closing_foot(self, state: CentroidalState) -> int | None:
         """After a step, in double support: the foot to close up with, or None (stand).
@@ -411,16 +419,11 @@ class StepPlanner:
         """
         q, cfg = self.q, self.cfg
         xi = capture.icp(state.com[:2], state.com_vel[:2], self.omega)
-        grow = math.exp(self.omega * self.T_nom)
         r_new = 0.5 * min(self.foot_length, self.foot_width)
         res = []
         for i in range(2):
             j = 1 - i
-            foot = ConvexPolygon.from_points(q.corner_pos[j][:, :2])
-            edge = foot.closest_boundary_point(xi)
-            s_j = q.sole_pos[j, :2]
-            p = xi if foot.contains(xi) else s_j + cfg.capture_cop_reach * (edge - s_j)
-            xi_td = p + (xi - p) * grow
+            xi_td = self._icp_at_touchdown(xi, j, self.T_nom)
             land = closest_reachable(xi_td, q.sole_pos[j, :2], yaw_of(q.foot_rot[j]),
                                      +1 if i == 0 else -1, self.max_step, self.spacing)  # fmt: skip
             res.append(max(float(np.hypot(*(xi_td - land))) - r_new, 0.0))
