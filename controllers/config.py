@@ -115,7 +115,14 @@ class ControllerConfig:
         replan_from: The swing curve is re-planned from the ``"reference"`` state (when the
             target moves; measured errors go to the PD about it) or from the ``"measured"``
             foot state (every tick).
-        swing_clearance: Apex clearance of the swing foot above its lift-off/landing height [m].
+        swing_clearance: Apex clearance of the swing foot above its lift-off/landing height [m];
+            None: ``swing_clearance_ratio h`` with h the standing COM height.
+        swing_clearance_ratio: Swing apex clearance in units of the standing COM height [-]:
+            0.045 is 0.052 m on atlas. With the swing time in units of ``sqrt(h/g)``, the lift's
+            vertical foot acceleration is then the same number of g on every robot. A fixed
+            0.05 m (atlas's) asked the Menagerie G1 (h 0.69 m) for 29 m/s^2 at lift-off, 1.7x
+            atlas's in units of g; its stance ankle and hip saturated, the QP pushed the COM
+            forward and G1 fell at 0.4 m/s forward, where 0.03 m recovers 0.8 m/s.
         max_step: Largest horizontal distance of the swing target from the stance foot [m];
             None: 0.52 x the standing COM height (0.60 m on atlas, 0.37 m on compact).
         lateral_spacing: Smallest lateral distance (stance-foot frame) between the stance and
@@ -233,7 +240,8 @@ class ControllerConfig:
     swing_time: float | None = None
     swing_time_ratio: float = 0.73
     replan_from: str = "reference"
-    swing_clearance: float = 0.05
+    swing_clearance: float | None = None
+    swing_clearance_ratio: float = 0.045
     max_step: float | None = None
     lateral_spacing: float | None = None
     target_speed: float = 2.0
@@ -308,18 +316,20 @@ class ControllerConfig:
         if self.mu > 2.0:
             raise ConfigError(f"mu: must be in (0, 2], got {self.mu!r}")
         for name in ("gain", "v_des_max", "target_speed", "joint_limit_horizon",
-                     "swing_time_ratio"):  # fmt: skip
+                     "swing_time_ratio", "swing_clearance_ratio"):  # fmt: skip
             _positive(name, getattr(self, name))
         for name in ("swing_time", "max_step", "lateral_spacing", "control_dt"):
             if getattr(self, name) is not None:
                 _positive(name, getattr(self, name))
+        if self.swing_clearance is not None:
+            _positive("swing_clearance", self.swing_clearance, allow_zero=True)
         for name in (
             "momentum_kp", "momentum_kd", "ldot_max_ratio", "height_kp", "height_kd",
             "angular_damping", "w_linear", "w_vertical", "w_angular", "w_posture", "w_upper",
             "w_hold", "posture_kp", "posture_kd", "w_pelvis", "w_torso", "orientation_kp",
             "orientation_kd", "w_swing", "swing_kp", "swing_kd", "reg_qdd", "reg_force",
             "reg_torque", "contact_damping", "min_normal_ratio", "joint_limit_margin",
-            "trigger_hold", "trigger_margin", "swing_clearance", "com_drop",
+            "trigger_hold", "trigger_margin", "com_drop",
             "double_support_time", "foot_choice_margin", "cop_margin", "hip_ratio",
             "capture_margin", "closing_margin",
             "recentre_ratio", "capture_cop_reach", "hip_icp_margin", "target_hold_margin",

@@ -144,6 +144,7 @@ class StepPlanner:
             else cfg.swing_time_ratio * math.sqrt(com_height / gravity)
         )
         self.swing.T_nominal = self.T_nom
+        self.swing.set_scale(com_height, self.omega)
         self.spacing = cfg.lateral_spacing if cfg.lateral_spacing is not None else spacing
         self.steps = []
         self.swing_foot = None

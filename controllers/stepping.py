@@ -186,18 +186,29 @@ class SwingTrajectory:
     """
 
     MIN_REPLAN = 0.04  # [s] no re-planning in the last 40 ms (keeps accelerations bounded)
-    DESCEND = 0.25  # [m/s] reference descent speed after the planned end
+    #: after the planned end the reference descends at DESCEND h omega (0.25 m/s on atlas) to at
+    #: most DEPTH h below the landing height (0.03 m on atlas): in the robot's own units
+    DESCEND = 0.075
+    DEPTH = 0.026
 
     def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
         self.t0 = 0.0
         self.T_nominal = cfg.swing_time if cfg.swing_time is not None else 0.35
         self.T = self.T_nominal
+        self.set_scale(1.150, math.sqrt(9.81 / 1.150))  # until the planner sets the robot's own
         self.z0 = 0.0
         self.z_land = 0.0
         self.coef = np.zeros((6, 2))
         self.tp = 0.0
         self.target = np.zeros(2)
+
+    def set_scale(self, com_height: float, omega: float) -> None:
+        """Take the robot's standing COM height [m] and omega [1/s]: clearance and descent."""
+        c = self.cfg.swing_clearance
+        self.clearance = c if c is not None else self.cfg.swing_clearance_ratio * com_height
+        self.descend = self.DESCEND * com_height * omega
+        self.depth = self.DEPTH * com_height
 
     def start(
         self, t: float, p: np.ndarray, v: np.ndarray, z_land: float, target: np.ndarray
@@ -260,7 +271,7 @@ class SwingTrajectory:
             a2 = [0.0, 0.0]
         s = (t - self.t0) / self.T
         T = self.T
-        h = self.cfg.swing_clearance
+        h = self.clearance
         if s < 1.0:
             s = max(s, 0.0)
             mj = s**3 * (10 - 15 * s + 6 * s * s)
@@ -274,7 +285,7 @@ class SwingTrajectory:
             vz = (dz * dmj + h * db) / T
             az = (dz * ddmj + h * ddb) / (T * T)
         else:
-            z = max(self.z_land - self.DESCEND * (t - self.t_end), self.z_land - 0.03)
-            vz = -self.DESCEND if z > self.z_land - 0.03 else 0.0
+            z = max(self.z_land - self.descend * (t - self.t_end), self.z_land - self.depth)
+            vz = -self.descend if z > self.z_land - self.depth else 0.0
             az = 0.0
         return [p2[0], p2[1], z], [v2[0], v2[1], vz], [a2[0], a2[1], az]
