@@ -413,3 +413,28 @@ def test_swing_reference_profile() -> None:
     np.testing.assert_allclose(p_after, p_before, atol=1e-12)
     np.testing.assert_allclose(v_after, v_before, atol=1e-12)
     np.testing.assert_allclose(sw.reference(1.4)[0][:2], [0.4, 0.0], atol=1e-9)
+
+
+def test_swing_lift_is_the_same_in_g_on_robots_of_any_size() -> None:
+    """Froude scaling: with the swing time in sqrt(h/g) and the clearance in h (the defaults),
+    the lift's peak vertical foot acceleration is the same multiple of g at any COM height;
+    an explicit clearance in metres is kept as given."""
+    from controllers.stepping import SwingTrajectory
+
+    g = 9.81
+    cfg = ControllerConfig()
+    peaks = []
+    for h in (1.15, 0.69, 0.43):
+        sw = SwingTrajectory(cfg)
+        sw.set_scale(h, math.sqrt(g / h))
+        sw.T_nominal = cfg.swing_time_ratio * math.sqrt(h / g)
+        sw.start(0.0, np.zeros(3), np.zeros(3), 0.0, np.array([0.3 * h, 0.0]))
+        ts = np.linspace(0.0, sw.T_nominal, 2001)
+        z = [sw.reference(t)[0][2] for t in ts]
+        assert max(z) == pytest.approx(cfg.swing_clearance_ratio * h, rel=1e-9)  # apex
+        peaks.append(max(abs(sw.reference(t)[2][2]) for t in ts) / g)
+    assert peaks[1] == pytest.approx(peaks[0], rel=1e-9)
+    assert peaks[2] == pytest.approx(peaks[0], rel=1e-9)
+    fixed = SwingTrajectory(ControllerConfig(swing_clearance=0.05))
+    fixed.set_scale(0.69, math.sqrt(g / 0.69))
+    assert fixed.clearance == 0.05
