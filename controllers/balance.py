@@ -149,15 +149,11 @@ class BalanceController:
         self.c_force = ForceBounds(pl)
         self.c_jl = JointLimitBounds(lay, cfg.joint_limit_horizon, cfg.joint_limit_margin)
 
-        # tasks; the momentum, force and torque weights are per unit of the robot's mass (and
-        # of m h for moments), so one weight set means the same on every robot
-        m_kg = float(lay.mass)
-        mh = m_kg * self._standing_height(robot)
+        # tasks
         self.tasks = TaskStack(
-            lay.nv, pl.nf, lay.na, w_horizontal=cfg.w_linear / m_kg**2,
-            w_vertical=cfg.w_vertical / m_kg**2, w_angular=cfg.w_angular / mh**2,
-            w_pelvis=cfg.w_pelvis, w_torso=cfg.w_torso, w_foot=cfg.w_swing,
-            w_torque=cfg.reg_torque / mh**2,
+            lay.nv, pl.nf, lay.na, w_horizontal=cfg.w_linear, w_vertical=cfg.w_vertical,
+            w_angular=cfg.w_angular, w_pelvis=cfg.w_pelvis, w_torso=cfg.w_torso,
+            w_foot=cfg.w_swing, w_torque=cfg.reg_torque,
         )  # fmt: skip
         act_qadr = np.array(
             [m.jnt_qposadr[m.actuator_trnid[a, 0]] for a in range(m.nu)], dtype=np.intp
@@ -171,7 +167,7 @@ class BalanceController:
         w_post[self.upper_idx] = cfg.w_hold if cfg.hold_upper_body else cfg.w_upper
         self.t_post = PostureTask(lay.act_dof, act_qadr, w_post, cfg.posture_kp, cfg.posture_kd)
         # constant diagonal: regularisation (+ the posture weights, whose linear part varies)
-        self.diag = np.full(pl.n, cfg.reg_force / m_kg**2)
+        self.diag = np.full(pl.n, cfg.reg_force)
         self.diag[: lay.nv] = cfg.reg_qdd
         self.diag[lay.act_dof] += w_post
         self.act = as_index(lay.act_dof)
@@ -209,13 +205,6 @@ class BalanceController:
         self.diverged = False
         self.history: deque[TickInfo] = deque(maxlen=cfg.history)
         self._reset_done = False
-
-    def _standing_height(self, robot: Any) -> float:
-        """COM height above the floor at the robot's initial pose [m] (the weights' length)."""
-        data = robot.make_data() if hasattr(robot, "make_data") else mujoco.MjData(self.model)
-        mujoco.mj_forward(self.model, data)
-        h = float(data.subtree_com[1, 2] - self.extractor.ground_point[2])
-        return h if h > 1e-3 else 1.0
 
     # the stepping state lives in the planner
     @property

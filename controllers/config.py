@@ -77,14 +77,9 @@ class ControllerConfig:
             support edge; it is damped back once the ICP is safely inside.
         hip_in_swing: Also use the hip strategy during a swing (the LIPM step target assumes
             the angular momentum is left alone then).
-        w_linear: Weight of the horizontal linear momentum-rate error per unit of the robot's
-            mass, i.e. of the COM acceleration error [s^4/m^2]. In the robot's own units: a
-            weight on the rate in N^2 (1 per N^2 until this round, chosen on atlas) counts
-            (175/33)^2 = 28x less on a 33 kg robot, where the swing task then swamps the
-            momentum task. 3e4 is that former weight on atlas (175 kg).
-        w_vertical: The same for the vertical rate (10x horizontal).
-        w_angular: Weight of the angular momentum-rate error per unit of ``m h`` (mass times
-            standing COM height) [s^4/m^2]; 4e4 is the former 1 per (N m)^2 on atlas.
+        w_linear: Weight of the horizontal linear momentum rate [1/N^2].
+        w_vertical: Weight of the vertical linear momentum rate (about 10x horizontal).
+        w_angular: Weight of the angular momentum rate.
         w_posture: Weight of the joint posture task (legs).
         w_upper: Posture weight of the back, neck and arm joints.
         w_hold: Posture weight of those joints with ``hold_upper_body``.
@@ -99,10 +94,8 @@ class ControllerConfig:
         swing_kp: Swing-foot position stiffness about its trajectory [1/s^2].
         swing_kd: Swing-foot damping [1/s].
         reg_qdd: Regularisation on joint accelerations.
-        reg_force: Regularisation on contact forces per unit of mass (3.0: the former 1e-4 per
-            N^2 on atlas).
-        reg_torque: Regularisation on joint torques per unit of ``m h`` (0.4: the former 1e-5
-            per (N m)^2 on atlas).
+        reg_force: Regularisation on contact forces.
+        reg_torque: Regularisation on joint torques.
         min_normal_ratio: Least normal force of each stance-foot corner as a fraction of the
             weight (keeps a stance foot pressed on the floor) [-].
         contact_damping: Velocity damping of the no-slip equality ``J qdd = -Jdot qd - k J qd``
@@ -220,9 +213,9 @@ class ControllerConfig:
     hip_in_swing: bool = False
     hip_hold: bool = True
     hip_icp_margin: float = 0.3
-    w_linear: float = 3e4
-    w_vertical: float = 3e5
-    w_angular: float = 4e4
+    w_linear: float = 1.0
+    w_vertical: float = 10.0
+    w_angular: float = 1.0
     w_posture: float = 0.5
     w_upper: float = 5.0
     w_hold: float = 1000.0
@@ -236,8 +229,8 @@ class ControllerConfig:
     swing_kp: float = 400.0
     swing_kd: float = 40.0
     reg_qdd: float = 1e-6
-    reg_force: float = 3.0
-    reg_torque: float = 0.4
+    reg_force: float = 1e-4
+    reg_torque: float = 1e-5
     min_normal_ratio: float = 0.01
     contact_damping: float = 20.0
     joint_limit_horizon: float = 0.05

@@ -438,34 +438,3 @@ def test_swing_lift_is_the_same_in_g_on_robots_of_any_size() -> None:
     fixed = SwingTrajectory(ControllerConfig(swing_clearance=0.05))
     fixed.set_scale(0.69, math.sqrt(g / 0.69))
     assert fixed.clearance == 0.05
-
-
-def test_qp_answer_is_the_same_on_a_robot_k_times_heavier() -> None:
-    """Weights in the robot's own units: scale every mass, inertia, armature, damping and torque
-    limit by k and the same state must give the same joint accelerations, k times the forces
-    and torques (the QP's optimum is scale-covariant only when the momentum, force and torque
-    weights are per unit mass; with weights per N^2 the swing and posture tasks would count
-    k^2 times less on the heavier robot)."""
-    k = 3.0
-    infos = []
-    for scale in (1.0, k):
-        robot = models.load("compact")
-        m = robot.model
-        if scale != 1.0:
-            for arr in (m.body_mass, m.body_inertia, m.dof_armature, m.dof_damping,
-                        m.dof_frictionloss, m.actuator_ctrlrange, m.actuator_forcerange):
-                arr *= scale
-        d = robot.make_data("stand")
-        mujoco.mj_setConst(m, d)
-        mujoco.mj_forward(m, d)
-        ctrl = BalanceController(robot, ControllerConfig(stepping=False))
-        ctrl.reset(d)
-        rng = np.random.default_rng(3)
-        d.qvel[:] = 0.2 * rng.normal(size=m.nv)
-        mujoco.mj_forward(m, d)
-        info = ctrl.tick(d, *Measurement(robot)(d))
-        assert info.qp_status == "ok"
-        infos.append(info)
-    a, b = infos
-    for got, want in ((b.qdd, a.qdd), (b.forces, k * a.forces), (b.tau, k * a.tau)):
-        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6 * np.abs(want).max())

@@ -62,9 +62,8 @@ CONTROL_RATE = 500.0  # [Hz]
 TOUCH_Z = 0.005  # [m] a raised-foot corner below this height counts as touching the floor
 
 #: Controller settings of every run (besides policy, estimator and stepping). hold_upper_body as
-#: in the paper; w_angular 8e4 (2x the default; per unit m h) keeps the centroidal angular
-#: momentum damped during a swing: with a tenth of it the swing leg builds 40-60 N m s and no
-#: step recovered.
+#: in the paper; w_angular 2.0 (10x the default) keeps the centroidal angular momentum damped
+#: during a swing: with the default 0.2 the swing leg builds 40-60 N m s and no step recovered.
 #: v_des_max 1e3 m/s and cop_limited False: Fig. 6's reference, v_des = K (P_des - P) tracked
 #: by P on the momentum error, has neither the controller's 0.3 m/s cap on v_des nor its cap of
 #: the momentum rate at 90 % of what the COP can give (both cap exactly the immediate SFPE
@@ -72,7 +71,7 @@ TOUCH_Z = 0.005  # [m] a raised-foot corner below this height counts as touching
 #: momentum_kp 2, measured 04:50).
 BASE_OVERRIDES: dict[str, Any] = {
     "hold_upper_body": True,
-    "w_angular": 8e4,
+    "w_angular": 2.0,
     "v_des_max": 1e3,
     "cop_limited": False,
 }

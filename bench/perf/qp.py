@@ -41,7 +41,7 @@ def snapshot(ctrl: BalanceController) -> dict[str, Any]:
         "JcT": ctrl.JcT.copy(),
         "tau_rows": ctrl.pl.tau,
         "act": ctrl.lay.act_dof.copy(),
-        "w_tau": ctrl.tasks.sw_torque**2,  # the weight the QP uses (per unit m h in the config)
+        "w_tau": ctrl.cfg.reg_torque,
     }
 
 
